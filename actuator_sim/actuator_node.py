@@ -26,7 +26,7 @@ from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 
 from actuator_sim.actuator import ActuatorConfig, ServoHydraulicActuator
-from actuator_sim.interlocks import ACTUATOR_LOOP_SCHEMA, Interlock, InterlockConfig
+from actuator_sim.interlocks import ACTUATOR_LOOP_SCHEMA, END_OF_RUN, Interlock, InterlockConfig
 from actuator_sim.mr_damper import MRDamperConfig
 from riac_msgs_py.cdr import JointStateEncoder, JointStateValues
 from riac_msgs_py.node_support import AppliedPublisher, SteppedNode, check_finite, run_node
@@ -49,9 +49,6 @@ NODE_SCHEMA = Schema(
     ),
 )
 
-
-#: What the interlock's trip says when the ramp is the end of a run without fault.
-END_OF_RUN = 'end of run'
 
 #: The input keys of a step (topic names, looked up once).
 COMMAND = Topic.COMMAND.value

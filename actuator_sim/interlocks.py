@@ -64,6 +64,9 @@ class Trip(StrEnum):
 #: The limits with an action, in the order they are checked.
 LIMIT_NAMES = ('stroke', 'velocity', 'acceleration', 'force')
 
+#: What the interlock's trip says when the safe-stop ramp is the end of a run without fault.
+END_OF_RUN = 'end of run'
+
 
 @dataclass(frozen=True)
 class InterlockConfig(SampleRateSetting):

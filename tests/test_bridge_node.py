@@ -236,9 +236,16 @@ def test_lockstep_run_matches_the_rig_bit_for_bit(tmp_path: Path, target_factory
     text, values = driver.final_status(NodeName.BRIDGE)
     assert text == StatusText.DONE
     assert values['link.dropped'] == '0'
-    assert values['link.accepted'] == '300'
     target.thread.join(timeout=5.0)
     assert target.target.summary.exit_reason == 'end of run'  # the bridge told the target
+    # ... after the safe-stop ramp from the last command to zero, within the safe rate, without a fault
+    applied = target.applied()
+    assert applied[:300].tolist() == commands
+    assert abs(commands[-1]) > 1e-3
+    assert bridge.ramp_steps > 0.5 * abs(commands[-1]) / SAFE_RATE * FS
+    assert_ramp_safe(applied, 300)
+    assert target.target.log[-1][3] & CommandFlag.END
+    assert 300 < int(values['link.accepted']) <= 300 + bridge.ramp_steps + 1  # the ramp's answers taken, not dropped
 
 
 def test_malformed_and_spoofed_packets_are_dropped_and_counted(tmp_path: Path, target_factory: Any) -> None:

@@ -105,7 +105,7 @@ def test_gap_free_length_sees_gaps_and_repeats() -> None:
 def test_target_log_check_catches_a_fast_ramp_and_the_stroke(tmp_path: Path) -> None:
     interlock = interlock_settings(campaign_parameters(['setup_a'], 1.0), NodeName.ACTUATOR)
     step = interlock.safe_rate / interlock.sample_rate
-    ramp = [2e-3 - k * step for k in range(10)]
+    ramp = [max(0.0, 2e-3 - k * step) for k in range(round(2e-3 / step) + 3)]  # down to the safe position, 0
 
     def judged(x_c: list[float]) -> list[str]:
         log = tmp_path / 'target.csv'
@@ -120,6 +120,7 @@ def test_target_log_check_catches_a_fast_ramp_and_the_stroke(tmp_path: Path) -> 
     assert judged([2e-3] * 5 + ramp[1:]) == []
     assert any('ramped at' in f for f in judged([2e-3] * 5 + [x - 5 * step for x in ramp[1:]]))
     assert any('past the stroke' in f for f in judged([2e-3] * 4 + [0.2] + ramp[1:]))
+    assert any('not at the safe position' in f for f in judged([2e-3] * 5 + ramp[1:10]))
 
 
 def test_cli_parser_knows_the_campaign_options() -> None:

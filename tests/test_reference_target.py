@@ -34,7 +34,7 @@ from actuator_sim.bridge.protocol import (
     parse_address,
     write_key,
 )
-from actuator_sim.bridge.target import Fault, ReferenceTarget, target_interlock
+from actuator_sim.bridge.target import LOG_FLUSH_INTERVAL, LOG_HEADER, Fault, ReferenceTarget, target_interlock
 from actuator_sim.interlocks import Interlock
 from actuator_sim.rig import SimulatedRig
 from riac_msgs_py.parameters import load_parameter_files
@@ -345,6 +345,22 @@ def test_program_writes_its_log_on_a_signal_even_with_sigint_ignored(tmp_path: P
             process.kill()
     assert 'stopped' in out
     assert len(log.read_text().splitlines()) == 1 + 5
+
+
+def test_program_killed_by_sigkill_leaves_its_log_but_the_last_flush_interval(tmp_path: Path) -> None:
+    log = tmp_path / 'target.csv'
+    steps = 400
+    with program('--log', str(log), '--idle-timeout', '5', tmp=tmp_path) as (process, link):
+        for step, value in enumerate(sine(steps)):
+            assert link.exchange(step, float(value)), link.failure
+        time.sleep(2.0 * LOG_FLUSH_INTERVAL)  # the target waits for the next command: its log is flushed
+        process.kill()
+        process.wait(timeout=10)
+    assert process.returncode == -signal.SIGKILL
+    rows = log.read_text().splitlines()
+    assert rows[0] == LOG_HEADER
+    applied = [float(row.split(',')[2]) for row in rows[1:]]
+    assert applied == sine(steps).tolist()
 
 
 def test_program_refuses_nan_and_absurd_commands_and_keeps_serving(tmp_path: Path) -> None:

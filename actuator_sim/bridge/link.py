@@ -341,12 +341,18 @@ class BridgeLink:
                 ring[packet.step] = (packet.x_m, packet.f_e, packet.status)
                 if len(ring) > RING_SIZE:
                     del ring[next(iter(ring))]
-            elif wanted is not None and packet.step == wanted and not found:
+            elif (packet.step == wanted and not found) or (wanted is None and self._answers_newer(packet.step)):
                 self._store(packet.x_m, packet.f_e, packet.status, packet.step)
                 found = True
             else:  # lockstep: valid on the wire, but stale (a resent command's second answer) or never commanded
                 self.stats.accepted -= 1
                 self.stats.drop(DropReason.STEP)
+
+    def _answers_newer(self, step: int) -> bool:
+        """Outside an exchange (the ramp's packets): is wire step ``step`` after the measurement held, and sent?"""
+        newest = self.last_sent_step % SEQUENCE_MODULUS
+        held = self.measurement.step
+        return sequence_newer(step, held) and (step == newest or sequence_newer(newest, step))
 
     def _store(self, x_m: float, f_e: float, status: int, step: int) -> None:
         measurement = self.measurement

@@ -17,8 +17,9 @@ interlock (in real time also when the host stalled past the target's prediction 
 refused command, a stalled command topic (``watchdog.timeout``) or a peer's fault. On any of
 them the node reports the cause on ``status``, sends the safe-stop ramp to the target (one
 command per sample period, from the last safe command to the safe position), and finishes when
-the ramp is done. Every command sent, the ramp's included, is published on ``applied`` with the
-target's latest measurement.
+the ramp is done. The end of a run sends the same ramp, without a fault, as the simulated
+actuator does; its last packet ends the target's serving. Every command sent, the ramp's
+included, is published on ``applied`` with the target's latest measurement.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from sensor_msgs.msg import JointState
 from actuator_sim.actuator import ACTUATOR_SCHEMA
 from actuator_sim.bridge.link import BRIDGE_PARAMS, BridgeLink, BridgeLinkConfig
 from actuator_sim.bridge.protocol import COUNTER_NAMES, TargetStatus
-from actuator_sim.interlocks import INTERLOCK_PARAMS, Interlock, InterlockConfig
+from actuator_sim.interlocks import END_OF_RUN, INTERLOCK_PARAMS, Interlock, InterlockConfig
 from riac_msgs_py.cdr import JointStateEncoder, JointStateValues
 from riac_msgs_py.node_support import AppliedPublisher, SteppedNode, check_finite, run_node
 from riac_msgs_py.parameters import Param, Schema
@@ -158,9 +159,19 @@ class BridgeNode(SteppedNode):
             self.raise_fault('bridge link: the target reports its own interlock tripped (past its horizon)')
 
     # --- faults, the ramp and the end ----------------------------------------------------------
+    def finish_when_complete(self) -> None:
+        """Once every step of the run is done: the safe-stop ramp to the safe position, then finish."""
+        if self.run_length is not None and self.steps_done >= self.run_length and self.fault is None:
+            self.start_ramp(END_OF_RUN)
+
     def on_fault(self, cause: str) -> None:
+        """The safe-stop ramp (see :meth:`start_ramp`)."""
+        self.start_ramp(cause)
+
+    def start_ramp(self, cause: str) -> None:
         """Trip the interlock and send the safe-stop ramp (a thread); it finishes the node when done."""
-        self.interlock.trip(cause)
+        if self.interlock.tripped is None:
+            self.interlock.trip(cause)
         if self._ramp is None:
             self._ramp = threading.Thread(
                 target=self._run_ramp, args=(self.link.last_sent_step + 1,), name='riac-bridge-ramp', daemon=True
@@ -182,7 +193,7 @@ class BridgeNode(SteppedNode):
         self.applied.publish(step, x_c, self.interlock.v_c, measurement.x_m, measurement.f_e)
 
     def finish(self) -> None:
-        """End the run: after the ramp on a fault; else tell the target the run ended (it holds)."""
+        """End the run: after the ramp; without one (nothing was sent) tell the target the run ended."""
         ramp = self._ramp
         if ramp is not None and ramp.is_alive() and threading.current_thread() is not ramp:
             return

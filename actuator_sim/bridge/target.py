@@ -88,6 +88,54 @@ KIND_STATUS = {
 #: One row of the target's log: sequence, step, x_c, flags, x_m, f_e, status.
 LogRow = tuple[int, int, float, int, float, float, int]
 LOG_HEADER = 'sequence,step,x_c,flags,x_m,f_e,status'
+#: Seconds the log file may lag behind the steps: a target killed by SIGKILL loses at most these.
+LOG_FLUSH_INTERVAL = 0.25
+
+
+class TargetLog:
+    """The applied steps as :data:`LogRow`: kept in :attr:`rows`, and written as CSV as they come.
+
+    The file (:data:`LOG_HEADER`, then a row a step) is flushed at least every
+    :data:`LOG_FLUSH_INTERVAL` s while steps come and whenever the target waits, so a target
+    killed by SIGKILL leaves a readable log of every step but the last fraction of a second.
+
+    Parameters
+    ----------
+    path : str or None
+        The CSV file (created or truncated at once); None: no file.
+    keep : bool
+        Also keep every row in :attr:`rows` (tests, short runs).
+    """
+
+    def __init__(self, path: str | None = None, *, keep: bool = False) -> None:
+        self.rows: list[LogRow] = []
+        self._keep = keep
+        self._out = open(path, 'w', encoding='utf-8') if path is not None else None  # noqa: SIM115  (closed by close)
+        self._flushed = time.perf_counter()
+        if self._out is not None:
+            self._out.write(LOG_HEADER + '\n')
+            self._out.flush()
+
+    def append(self, row: LogRow) -> None:
+        """One applied step."""
+        if self._keep:
+            self.rows.append(row)
+        if self._out is not None:
+            self._out.write(','.join(repr(value) for value in row) + '\n')
+            self.flush_due()
+
+    def flush_due(self) -> None:
+        """Flush the file when :data:`LOG_FLUSH_INTERVAL` has passed since the last flush."""
+        now = time.perf_counter()
+        if self._out is not None and now - self._flushed >= LOG_FLUSH_INTERVAL:
+            self._out.flush()
+            self._flushed = now
+
+    def close(self) -> None:
+        """Write what is left and close the file."""
+        if self._out is not None:
+            self._out.close()
+            self._out = None
 
 
 @dataclass(frozen=True)
@@ -192,6 +240,8 @@ class ReferenceTarget:
         The largest command rate accepted, m/s (between two accepted commands).
     record : bool
         Keep every step's :data:`LogRow` in :attr:`log`.
+    log_path : str or None
+        Write every step's :data:`LogRow` to this CSV file as it is applied (:class:`TargetLog`).
     seed : int
         Of the ``garbage`` bytes and the ``forged`` key.
     """
@@ -211,6 +261,7 @@ class ReferenceTarget:
         safe_rate: float = 0.01,
         command_rate: float = 1.0,
         record: bool = False,
+        log_path: str | None = None,
         seed: int = 0,
     ) -> None:
         if mode not in MODES:
@@ -224,8 +275,6 @@ class ReferenceTarget:
         self.max_steps = max_steps
         self.idle_timeout = idle_timeout
         self.command_rate = command_rate
-        self.record = record
-        self.log: list[LogRow] = []
         self.interlock = target_interlock(rig, safe_rate)
         bound = rig.actuator.config.velocity_limit / rig.sample_rate
         self.predictor = CommandPredictor(replace(predictor or PredictorConfig(), max_step=bound))
@@ -239,6 +288,12 @@ class ReferenceTarget:
             self._socket.close()
             raise
         self._socket.setblocking(False)
+        try:
+            self._log = TargetLog(log_path, keep=record)
+        except OSError:
+            self._socket.close()
+            raise
+        self._record = record or log_path is not None
         self._spoofer: socket.socket | None = None
         self._forger = Key(np.random.default_rng(seed + 1).bytes(32))
         self._receive = bytearray(MAX_DATAGRAM)
@@ -257,6 +312,11 @@ class ReferenceTarget:
         self.counters = TickCounters()
 
     @property
+    def log(self) -> list[LogRow]:
+        """Every applied step's row (with ``record``; else empty)."""
+        return self._log.rows
+
+    @property
     def address(self) -> Address:
         """The bound (host, port)."""
         host, port = self._socket.getsockname()[:2]
@@ -267,7 +327,8 @@ class ReferenceTarget:
         self._stop.set()
 
     def close(self) -> None:
-        """Close the sockets."""
+        """Close the sockets and the log file."""
+        self._log.close()
         self._socket.close()
         if self._spoofer is not None:
             self._spoofer.close()
@@ -339,8 +400,8 @@ class ReferenceTarget:
         if self._refused_since:
             status |= TargetStatus.REFUSED
             self._refused_since = False
-        if self.record:
-            self.log.append((self._sequence, step, x_c, self._flags, x_m, f_e, int(status)))
+        if self._record:
+            self._log.append((self._sequence, step, x_c, self._flags, x_m, f_e, int(status)))
         self.summary.steps += 1
         self._answer(self.summary.steps - 1, step, x_m, f_e, int(status))
         return x_m, f_e, int(status)
@@ -426,7 +487,8 @@ class ReferenceTarget:
         return self.summary
 
     def _idle(self) -> str | None:
-        """Why to stop waiting for a command (stopped, idle), else None."""
+        """Why to stop waiting for a command (stopped, idle), else None; the log flushed when due."""
+        self._log.flush_due()
         if self._stop.is_set():
             return 'stopped'
         if time.perf_counter() - self._last_command_time >= self.idle_timeout:
@@ -492,11 +554,3 @@ class ReferenceTarget:
                 summary.exit_reason = reason
                 return
         summary.exit_reason = f'{self.max_steps} steps'
-
-
-def write_log(path: str, log: Sequence[LogRow]) -> None:
-    """The recorded steps as CSV (:data:`LOG_HEADER`)."""
-    with open(path, 'w', encoding='utf-8') as out:
-        out.write(LOG_HEADER + '\n')
-        for row in log:
-            out.write(','.join(repr(v) for v in row) + '\n')

@@ -2,8 +2,9 @@
 
 The target itself is :class:`actuator_sim.bridge.target.ReferenceTarget`; this module only parses
 the command line, builds it, serves, and prints its summary. SIGINT, SIGTERM and SIGHUP end the
-serving cleanly (also where SIGINT was ignored, as under ``nohup`` or ``&``), and the log is
-written on every way out but SIGKILL.
+serving cleanly (also where SIGINT was ignored, as under ``nohup`` or ``&``). The log is written
+as the steps are applied: after SIGKILL it lacks at most the last
+:data:`actuator_sim.bridge.target.LOG_FLUSH_INTERVAL` s.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from types import FrameType
 
 from actuator_sim.bridge.predictor import PredictorConfig
 from actuator_sim.bridge.protocol import load_key, parse_address
-from actuator_sim.bridge.target import MODES, Fault, ReferenceTarget, write_log
+from actuator_sim.bridge.target import LOG_FLUSH_INTERVAL, MODES, Fault, ReferenceTarget
 from actuator_sim.rig import SimulatedRig
 from riac_msgs_py.errors import ParameterError
 from riac_msgs_py.parameters import load_parameter_files
@@ -47,7 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument('--correct-ticks', type=int, default=defaults.correct_ticks, help='realtime: blend ticks')
     parser.add_argument('--safe-rate', type=float, default=0.01, help='own safe-stop rate, m/s')
     parser.add_argument('--command-rate', type=float, default=1.0, help='largest command rate accepted, m/s')
-    parser.add_argument('--log', default=None, metavar='FILE', help='write every step as CSV at the end')
+    parser.add_argument(
+        '--log', default=None, metavar='FILE', help=f'write every step as CSV, flushed every {LOG_FLUSH_INTERVAL:g} s'
+    )
     return parser
 
 
@@ -78,7 +81,7 @@ def main(args: Sequence[str] | None = None) -> int:
             idle_timeout=options.idle_timeout,
             safe_rate=options.safe_rate,
             command_rate=options.command_rate,
-            record=options.log is not None,
+            log_path=options.log,
         )
     except (ParameterError, ValueError, FileNotFoundError, OSError) as exc:
         print(f'error: {exc}', file=sys.stderr)
@@ -95,8 +98,6 @@ def main(args: Sequence[str] | None = None) -> int:
         summary = target.serve()
     finally:
         target.close()
-        if options.log is not None:
-            write_log(options.log, target.log)
     print(f'riac-reference-target: {summary.line()}', flush=True)
     return 1 if summary.tripped else 0
 

@@ -21,8 +21,8 @@ the run safely (:class:`riac_msgs_py.stop_signals.StopSignals`: every node fault
 actuator ramps to its safe position), and a node process that ends before its time (the
 recorder killed, say) is a fault named after it: the others are stopped the same way if they do
 not end by themselves within :data:`FAILURE_GRACE` s. Processes are stopped with SIGTERM (which
-works where SIGINT is ignored, under ``nohup ... &``); the reference target is never SIGKILLed,
-so that its log is written.
+works where SIGINT is ignored, under ``nohup ... &``), then SIGKILLed after :data:`STOP_GRACE` s;
+the reference target's log, written as it goes, survives that too.
 """
 
 from __future__ import annotations
@@ -322,7 +322,7 @@ def run_ros(
                 failures = _run_composed(run, params_file, timeout, hooks, lease.domain, stop)
         finally:
             if target is not None:
-                exit_codes[TARGET] = _stop(target, 5.0, kill=False)
+                exit_codes[TARGET] = _stop(target, 5.0)
     wall = time.perf_counter() - started
     history, status = history_from_bag(bag)
     return RosRunResult(bag, history, status, wall, exit_codes, kind, target_log, lease.domain, failures)
@@ -400,7 +400,7 @@ def _start_target(
         if process.poll() is not None:
             break
         time.sleep(0.02)
-    _stop(process, 1.0, kill=False)
+    _stop(process, 1.0)
     raise RuntimeError(f'{TARGET_SCRIPT} did not start: {output.read_text(errors="replace").strip()}')
 
 
@@ -412,11 +412,10 @@ def _bridge_settings(parameters: ParameterSet) -> dict[str, Any]:
     return settings
 
 
-def _stop(process: subprocess.Popen[bytes], grace: float, *, kill: bool = True) -> int:
+def _stop(process: subprocess.Popen[bytes], grace: float) -> int:
     """Wait ``grace`` s for ``process`` to end by itself, then SIGTERM (its safe stop); its exit code.
 
-    A stalled process (SIGSTOP) is resumed first. After SIGTERM it has :data:`STOP_GRACE` s;
-    then, with ``kill``, SIGKILL; without, it is waited for (the reference target writes its log).
+    A stalled process (SIGSTOP) is resumed first. After SIGTERM it has :data:`STOP_GRACE` s, then SIGKILL.
     """
     try:
         return int(process.wait(timeout=grace))
@@ -428,8 +427,7 @@ def _stop(process: subprocess.Popen[bytes], grace: float, *, kill: bool = True) 
     try:
         return int(process.wait(timeout=STOP_GRACE))
     except subprocess.TimeoutExpired:
-        if kill:
-            process.kill()
+        process.kill()
         return int(process.wait())
 
 

@@ -15,7 +15,7 @@ Every scenario is a lockstep ROS run of setup A (the first 2 s of 0.5 x El Centr
 Each run is then judged from its bag and status alone (:func:`check`): the outcome (the first
 fault's cause, or none), every command the actuator applied (``applied``) within the stroke
 interlock, the safe-stop ramp within ``interlock.safe.rate`` and ending at the safe position (a
-run without fault ends with the simulated actuator's end-of-run ramp, judged the same way),
+run without fault ends with the actuator's or the bridge's end-of-run ramp, judged the same way),
 every loop topic gap-free from step 0 up to the injection, every live node's fault on
 ``status``, and the substructure no further than the loop could carry it past the injection.
 For bridge runs the target's own log (what the rig was given) is checked as well.
@@ -483,18 +483,19 @@ def check(scenario: Scenario, interlock: InterlockConfig, result: RosRunResult, 
     if rate.size and rate.max() > interlock.velocity * (1 + RATE_TOLERANCE):
         fail(f'applied command velocity {rate.max():g} m/s past the limit {interlock.velocity:g} m/s')
     # The ramp: the interlock's last ramp_steps commands, with the one before (the step into it). The
-    # simulated actuator ramps at the end of a run without fault too.
+    # actuator, simulated or bridged, ramps at the end of a run without fault too.
     final = result.status.get(actuator_node(scenario), {})
     outcome.ramp_steps = int(final.get(StatusKey.INTERLOCK_RAMP_STEPS, '0'))
     ramp = x_c[max(0, x_c.shape[0] - outcome.ramp_steps - 1) :]
-    if scenario.expect is not None or scenario.actuator is ActuatorKind.SIM:
-        outcome.max_ramp_rate = float(np.max(np.abs(np.diff(ramp)), initial=0.0) * fs)
-        if outcome.max_ramp_rate > interlock.safe_rate * (1 + RATE_TOLERANCE):
-            fail(f'ramp rate {outcome.max_ramp_rate:g} m/s past interlock.safe.rate {interlock.safe_rate:g} m/s')
-        safe = 0.0 if SafeMode(interlock.safe_mode) is SafeMode.ZERO else float(ramp[0])
-        if final.get(StatusKey.INTERLOCK_TRIPPED, 'no') == 'no' or not ramp.size or ramp[-1] != safe:
-            fail(f'no safe-stop ramp to {safe:g} m on applied (final status {final.get("message", "none")!r})')
-    if scenario.expect is None and x_c.shape[0] != run_length + outcome.ramp_steps:
+    outcome.max_ramp_rate = float(np.max(np.abs(np.diff(ramp)), initial=0.0) * fs)
+    if outcome.max_ramp_rate > interlock.safe_rate * (1 + RATE_TOLERANCE):
+        fail(f'ramp rate {outcome.max_ramp_rate:g} m/s past interlock.safe.rate {interlock.safe_rate:g} m/s')
+    safe = 0.0 if SafeMode(interlock.safe_mode) is SafeMode.ZERO else float(ramp[0])
+    if final.get(StatusKey.INTERLOCK_TRIPPED, 'no') == 'no' or not ramp.size or ramp[-1] != safe:
+        fail(f'no safe-stop ramp to {safe:g} m on applied (final status {final.get("message", "none")!r})')
+    # the bridge's ramp opens by sending the last command again (the target may not have it)
+    opening = 1 if scenario.actuator is ActuatorKind.BRIDGE else 0
+    if scenario.expect is None and x_c.shape[0] != run_length + opening + outcome.ramp_steps:
         fail(f'{x_c.shape[0]} commands applied in a run of {run_length} steps and a ramp of {outcome.ramp_steps}')
     if result.target_log is not None:
         check_target_log(outcome, interlock, result.target_log)
@@ -512,16 +513,15 @@ def check_target_log(outcome: Outcome, interlock: InterlockConfig, log: Path) ->
     if np.max(np.abs(x_c)) > interlock.stroke:
         outcome.failures.append(f'the target applied |x_c| {np.max(np.abs(x_c)):g} m past the stroke')
     ramping = np.flatnonzero(flags & CommandFlag.RAMP)
-    if outcome.scenario.expect is not None:
-        if not ramping.size:
-            outcome.failures.append('the target received no safe-stop ramp')
-            return
-        window = x_c[max(0, ramping[0] - 1) :]
-        target_rate = float(np.max(np.abs(np.diff(window)), initial=0.0) * interlock.sample_rate)
-        if target_rate > interlock.safe_rate * (1 + RATE_TOLERANCE):
-            outcome.failures.append(f'the target ramped at {target_rate:g} m/s')
-    elif ramping.size:
-        outcome.failures.append('the target received a ramp in a run without a fault')
+    if not ramping.size:
+        outcome.failures.append('the target received no safe-stop ramp')
+        return
+    window = x_c[max(0, ramping[0] - 1) :]
+    target_rate = float(np.max(np.abs(np.diff(window)), initial=0.0) * interlock.sample_rate)
+    if target_rate > interlock.safe_rate * (1 + RATE_TOLERANCE):
+        outcome.failures.append(f'the target ramped at {target_rate:g} m/s')
+    if window[-1] != (0.0 if SafeMode(interlock.safe_mode) is SafeMode.ZERO else window[0]):
+        outcome.failures.append(f'the target ended its ramp at {window[-1]:g} m, not at the safe position')
 
 
 def check_drops(outcome: Outcome, bridge_status: Mapping[str, str]) -> None:
