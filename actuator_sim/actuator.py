@@ -44,7 +44,7 @@ from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import linalg, signal
+from scipy import linalg
 
 from actuator_sim.noise import NoiseSpec, NoiseStream, Quantizer, read_psd_file
 from actuator_sim.plant_models import PhysicalParameters, PlantModel, is_hurwitz, plant_from_coefficients
@@ -205,6 +205,8 @@ class ActuatorConfig(SampleRateSetting, SeedSetting, TransferSystemSetting):
             return plant.numerator, plant.denominator
         if self.plant_form is PlantForm.STATE_SPACE:
             a, b, c = self.state_space
+            from scipy import signal  # here, not at import: scipy.signal takes 2 s to import
+
             numerator, denominator = signal.ss2tf(a, b, c, np.zeros((1, 1)))
             trimmed = np.trim_zeros(np.asarray(numerator[0], dtype=float), 'f')
             return tuple(float(v) for v in trimmed) or (0.0,), tuple(float(v) for v in denominator)

@@ -22,7 +22,6 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal
 
 #: Samples made at a time.
 BLOCK = 4096
@@ -95,6 +94,8 @@ def psd_shaping_filter(spec: NoiseSpec, sample_rate: float) -> NDArray[np.float6
     grid = np.linspace(0.0, nyquist, 513)
     psd = np.interp(grid, spec.psd_frequency, spec.psd)
     gain = np.sqrt(psd * sample_rate / 2.0)
+    from scipy import signal  # here, not at import: scipy.signal takes 2 s to import, and a node needs it rarely
+
     return np.asarray(signal.firwin2(PSD_TAPS, grid, gain, fs=sample_rate, window='hann'))
 
 
@@ -147,6 +148,8 @@ class NoiseStream:
             ):
                 out += amplitude * np.sin(2.0 * math.pi * frequency * t + phase)
         if self._taps is not None and self._zi is not None:
+            from scipy import signal
+
             shaped, self._zi = signal.lfilter(self._taps, 1.0, self._rng.standard_normal(count), zi=self._zi)
             out += shaped
         self._start += count

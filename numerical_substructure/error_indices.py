@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 
@@ -52,6 +51,8 @@ def delay_by_cross_correlation(x_d: ArrayLike, x_m: ArrayLike, fs: float, *, max
     d, m = _pair(x_d, x_m)
     n = d.size
     max_lag = max(1, min(round(max_delay * fs), n - 3))
+    import scipy.signal  # here, not at import: scipy.signal takes 2 s to import, and a node never needs it
+
     full = scipy.signal.correlate(m - m.mean(), d - d.mean(), mode='full', method='fft')
     lags = np.arange(-max_lag, max_lag + 1)
     unbiased = full[lags + n - 1] / (n - np.abs(lags))

@@ -21,7 +21,6 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from riac_msgs_py.errors import RiacError
@@ -141,6 +140,8 @@ class GroundMotion:
                     f'{self.name}: {sample_rate:g} Hz / {self.sample_rate:g} Hz is no simple fraction; '
                     "use method 'linear'"
                 )
+            import scipy.signal  # here, not at import: scipy.signal takes 2 s to import
+
             acc = scipy.signal.resample_poly(self.acceleration, ratio.numerator, ratio.denominator)
             acc = np.pad(acc, (0, max(0, n_out - acc.size)))[:n_out]
         else:

@@ -19,6 +19,7 @@ ROS nodes declare the same schema as ROS parameters (``riac_msgs_py.ros_paramete
 
 from __future__ import annotations
 
+import copy
 import difflib
 import math
 import re
@@ -54,6 +55,11 @@ MAX_EXPANDED_NODES = 100_000
 
 #: The deepest nesting of mappings and lists in a parameter file.
 MAX_DEPTH = 32
+
+#: Documents already read, by (path, size, mtime, inode): a study reads its setup's files once per run.
+_DOCUMENTS: dict[tuple[str, int, int, int], Any] = {}
+#: At most this many documents are kept.
+_DOCUMENTS_KEPT = 64
 
 
 class _ParameterLoader(yaml.SafeLoader):
@@ -347,9 +353,24 @@ def load_parameter_files(
 
 
 def _read_yaml(path: Path) -> Any:
-    """The YAML document of ``path``, read within the limits; raise a :class:`ParameterFileError`."""
+    """The YAML document of ``path``, read within the limits; raise a :class:`ParameterFileError`.
+
+    A file read before and unchanged since (same size, modification time and inode) is not parsed
+    again: a copy of its document is returned.
+    """
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_size, stat.st_mtime_ns, stat.st_ino)
+    if key not in _DOCUMENTS:
+        document = _parse_yaml(path, stat.st_size)
+        if len(_DOCUMENTS) >= _DOCUMENTS_KEPT:
+            del _DOCUMENTS[next(iter(_DOCUMENTS))]
+        _DOCUMENTS[key] = document
+    return copy.deepcopy(_DOCUMENTS[key])
+
+
+def _parse_yaml(path: Path, size: int) -> Any:
+    """The YAML document of ``path`` (of ``size`` bytes), parsed within the limits."""
     source = str(path)
-    size = path.stat().st_size
     if size > MAX_FILE_BYTES:
         raise ParameterFileError(
             source, 'the file', f'{size} bytes', f'a parameter file of at most {MAX_FILE_BYTES} bytes'

@@ -84,3 +84,25 @@ def test_the_blocker_would_catch_a_node_module() -> None:
     code = BLOCKER.format(blocked=ROS_PACKAGES, modules=['riac_ros.controller_node'])
     done = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300, check=True)
     assert 'riac_ros.controller_node' in json.loads(done.stdout)
+
+
+#: Node modules whose start-up needs no scipy.signal (2 s of import on these machines, most of a node's
+#: start): the default noise, plant and record paths import it only where they use it.
+LEAN_NODES = ('actuator_sim.actuator_node', 'actuator_sim.mr_damper_node', 'numerical_substructure.node')
+
+
+def test_the_simulated_rig_and_substructure_nodes_start_without_scipy_signal() -> None:
+    script = (
+        'import json, sys\n'
+        f'for module in {LEAN_NODES!r}:\n'
+        '    __import__(module)\n'
+        'from riac_msgs_py.parameters import load_parameter_files\n'
+        'from actuator_sim.rig import SimulatedRig\n'
+        'from numerical_substructure.substructure_config import SubstructureConfig\n'
+        "parameters = load_parameter_files(['setup_a'])\n"
+        'SimulatedRig.from_parameters(parameters)\n'
+        'SubstructureConfig.from_parameters(parameters).ground_motion()\n'
+        "print(json.dumps(sorted(m for m in sys.modules if m.startswith(('scipy.signal', 'scipy.stats')))))\n"
+    )
+    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, timeout=120, check=True)
+    assert json.loads(result.stdout.strip().splitlines()[-1]) == []

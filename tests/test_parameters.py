@@ -186,3 +186,17 @@ def test_each_element_of_a_string_array_with_choices_is_checked() -> None:
     assert expect.coerce(['command'], node='recorder', source='mine.yaml') == ('command',)
     with pytest.raises(ParameterError, match=r'mine\.yaml: recorder\.bag\.expect = .*not one of them: desird'):
         expect.coerce(['desired', 'desird'], node='recorder', source='mine.yaml')
+
+
+def test_a_file_read_again_is_the_same_and_a_changed_file_is_read_anew(tmp_path: Path) -> None:
+    path = tmp_path / 'p.yaml'
+    path.write_text('actuator:\n  ros__parameters:\n    limits: {stroke: 0.1}\n')
+    first = load_parameter_files([path])
+    first['actuator']['limits.stroke'] = Sourced(9.0, 'mutated')  # a caller's change stays its own
+    assert load_parameter_files([path])['actuator']['limits.stroke'].value == 0.1
+    path.write_text('actuator:\n  ros__parameters:\n    limits: {stroke: 0.2}\n')  # same size, new content
+    assert load_parameter_files([path])['actuator']['limits.stroke'].value == 0.2
+    path.write_bytes(b'actuator: \xe9\n')  # a bad file is refused each time it is read, never kept
+    for _ in range(2):
+        with pytest.raises(ParameterError, match='UTF-8'):
+            load_parameter_files([path])
