@@ -5,6 +5,14 @@ command to LVDT is estimated by Welch's H1 with its coherence; a transfer functi
 :func:`actuator_sim.curve_fit.fit_transfer_function`, weighted by the coherence; and the LVDT
 noise PSD is measured with zero command (Fig. 11b).
 
+Safe by construction: before the test, a probe (the start of the same BLWN at ``probe.fraction`` of
+its amplitude) measures the peak stroke, velocity (of x_m, low-passed at twice the bandwidth) and
+force it causes. Below the limits the rig is linear in the command, so these peaks scale with the
+amplitude; the test's amplitude is lowered, where needed, until the predicted peaks stay below
+``limit_fraction`` of the actuator's limits (:class:`RigLimits`). A probe that itself meets a limit
+is repeated ten times lower; a test in which a limit acts all the same is a fault
+(:class:`IdentificationLimitError`), not a warning after the fact.
+
 Timing: at step k the rig holds x_c[k] for one sample and returns x_m[k] at its end (the loop of
 section 2.1).  The sampled response is then ``z G_zoh(z)``, about ``G(j w) e^{+j w h / 2}``; the
 estimate is multiplied by ``e^{-j w h} j w h / (1 - e^{-j w h})`` so that the fit is the
@@ -22,9 +30,9 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import signal
 
 from actuator_sim.curve_fit import TransferFit, fit_transfer_function
-from actuator_sim.rig import Rig, run_sequence
+from actuator_sim.rig import Rig, SimulatedRig, run_sequence
 from riac_msgs_py.config import SampleRateSetting, SeedSetting, setting
-from riac_msgs_py.errors import DesignError, ParameterError
+from riac_msgs_py.errors import DesignError, ParameterError, RiacError
 from riac_msgs_py.status import StudyName
 
 NODE = StudyName.IDENTIFICATION.value
@@ -39,6 +47,33 @@ BLWN_STREAM = 3
 #: Coherent frequency points needed per fitted coefficient.
 MIN_POINTS_PER_UNKNOWN = 4
 
+#: A probe that meets a limit is repeated at 1 / PROBE_BACKOFF of its amplitude, at most PROBE_TRIES times.
+PROBE_BACKOFF = 10.0
+PROBE_TRIES = 3
+
+#: The measured FRF departs from the fit by more than this, dB: a residual peak (a mode the fit misses).
+RESIDUAL_PEAK_DB = 3.0
+
+#: The limits a probe is judged against, by name.
+LIMIT_NAMES = ('stroke', 'velocity', 'force')
+
+
+class IdentificationLimitError(RiacError, RuntimeError):
+    """The identification cannot stay within the rig's limits (or a limit acted during its test)."""
+
+
+@dataclass(frozen=True)
+class RigLimits:
+    """The limits an identification must keep clear of: stroke (m), velocity (m/s), force (N), each +/-."""
+
+    stroke: float
+    velocity: float
+    force: float
+
+    def values(self) -> dict[str, float]:
+        """By name (:data:`LIMIT_NAMES`)."""
+        return {'stroke': self.stroke, 'velocity': self.velocity, 'force': self.force}
+
 
 @dataclass(frozen=True)
 class IdentificationConfig(SampleRateSetting, SeedSetting):
@@ -52,6 +87,22 @@ class IdentificationConfig(SampleRateSetting, SeedSetting):
     settle_time: float = setting('settle_time', 2.0, 'fade-in and transient discarded at the start, s', low=0.0)
     segment_length: int = setting('segment_length', 4096, 'Welch segment, samples (resolution fs / segment)', low=16)
     damper: bool = setting('damper', False, 'identify with the MR damper attached (at mr_damper.voltage)')
+    limit_fraction: float = setting(
+        'limit_fraction',
+        0.5,
+        'the test keeps its predicted peak stroke, velocity and force below this fraction of the limits',
+        low=1e-6,
+        high=1.0,
+    )
+    probe_fraction: float = setting(
+        'probe.fraction', 0.1, 'amplitude of the probe before the test, as a fraction of amplitude', low=1e-6, high=1.0
+    )
+    probe_duration: float = setting(
+        'probe.duration',
+        8.0,
+        'length of the probe after settling (at most duration), s: the start of the test signal',
+        low=0.1,
+    )
     noise_duration: float = setting('noise_duration', 16.0, 'zero-command record for the noise PSD, s', low=0.0)
     numerator_order: int = setting('fit.numerator_order', 0, 'order of the fitted numerator', low=0)
     denominator_order: int = setting('fit.denominator_order', 4, 'order of the fitted denominator (Eq. 2: 4)', low=1)
@@ -89,6 +140,12 @@ class IdentificationResult:
         Steps of the BLWN run on which an actuator limit acted (-1 if the rig cannot tell).
     bandwidth : float
         Hz.
+    amplitude, requested_amplitude : float
+        RMS of the test's command as run and as configured, m (lower when the probe said so).
+    peak_fractions : dict
+        The test's measured peak stroke, velocity and force, each as a fraction of its limit.
+    min_coherence : float
+        Points of lower coherence were not fitted, and are not judged against the fit.
     """
 
     fit: TransferFit
@@ -99,6 +156,28 @@ class IdentificationResult:
     noise_psd: NDArray[np.float64]
     saturated_steps: int
     bandwidth: float
+    amplitude: float
+    requested_amplitude: float
+    peak_fractions: dict[str, float]
+    min_coherence: float
+
+    def residual_peaks(self, threshold_db: float = RESIDUAL_PEAK_DB) -> list[dict[str, float]]:
+        """Where the measurement departs from the fit by more than ``threshold_db`` (points fitted only).
+
+        One entry per run of such points: the frequency of its largest departure and the
+        measured / fit magnitude ratio there.
+        """
+        fitted = self.fit.frequency_response(self.frequency)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            ratio = np.abs(self.response) / np.abs(fitted)
+        departure = np.abs(20.0 * np.log10(ratio))
+        outside = np.isfinite(departure) & (departure > threshold_db) & (self.coherence >= self.min_coherence)
+        peaks = []
+        for run in np.split(np.flatnonzero(outside), np.flatnonzero(np.diff(np.flatnonzero(outside)) > 1) + 1):
+            if run.size:
+                worst = int(run[np.argmax(departure[run])])
+                peaks.append({'frequency_hz': float(self.frequency[worst]), 'ratio': float(ratio[worst])})
+        return peaks
 
     def summary(self, band: float = IDENTIFICATION_BAND) -> dict[str, Any]:
         """Numbers for ``--json``: the fit, and its largest errors against the measurement to ``band`` Hz."""
@@ -120,6 +199,10 @@ class IdentificationResult:
             if len(self.noise_psd)
             else None,
             'saturated_steps': self.saturated_steps,
+            'amplitude_m': self.amplitude,
+            'requested_amplitude_m': self.requested_amplitude,
+            'peak_fraction_of_limits': dict(self.peak_fractions),
+            'residual_peaks': self.residual_peaks(),
         }
 
 
@@ -182,26 +265,49 @@ def response_errors(fitted: ArrayLike, reference: ArrayLike, frequency: ArrayLik
     return float(np.max(np.abs(np.abs(ratio) - 1.0))), float(np.max(np.abs(np.degrees(np.angle(ratio)))))
 
 
-def identify(rig: Rig, config: IdentificationConfig) -> IdentificationResult:
-    """Run the BLWN test and the zero-command noise record on ``rig``, and fit the plant.
+def identify(rig: Rig, config: IdentificationConfig, limits: RigLimits | None = None) -> IdentificationResult:
+    """Probe, run the BLWN test and the zero-command noise record on ``rig``, and fit the plant.
+
+    ``limits`` default to the simulated actuator's (``actuator.limits.*``); a rig that is not
+    simulated must be given them.
 
     Raises
     ------
     ParameterError
         When the rig's sample rate differs from the configuration's.
+    IdentificationLimitError
+        When no amplitude keeps the test within ``limit_fraction`` of the limits, or a limit acted.
     DesignError
         When too few points are coherent enough to fit.
     """
     fs = config.sample_rate
     if not math.isclose(rig.sample_rate, fs):
         raise ParameterError('rig', NODE, 'sample_rate', fs, f"the rig's sample rate, {rig.sample_rate:g} Hz")
+    limits = limits if limits is not None else simulated_limits(rig)
     settle = round(config.settle_time * fs)
     count = round(config.duration * fs)
     rng = np.random.default_rng((config.seed, BLWN_STREAM))
     x_c = faded_in(band_limited_white_noise(settle + count, fs, config.bandwidth, config.amplitude, rng), settle)
-    x_m, _ = run_sequence(rig, x_c)
-    actuator = getattr(rig, 'actuator', None)
-    saturated = int(actuator.saturated_steps) if actuator is not None else -1
+    amplitude = safe_amplitude(
+        rig, x_c[: settle + round(min(config.probe_duration, config.duration) * fs)], config, limits, settle
+    )
+    if amplitude < config.amplitude:
+        x_c *= amplitude / config.amplitude
+    x_m, f_e = run_sequence(rig, x_c)
+    saturated = rig.actuator.saturated_steps if isinstance(rig, SimulatedRig) else -1
+    fractions = {
+        name: float(np.max(np.abs(values))) / limits.values()[name]
+        for name, values in limit_signals(x_m, f_e, config).items()
+    }
+    if saturated > 0 or max(fractions.values()) >= 1.0:
+        worst = max(fractions, key=lambda name: fractions[name])
+        raise IdentificationLimitError(
+            f'identification.amplitude {amplitude:.4g} m: an actuator limit acted during the test '
+            f'({saturated} steps; peak {worst} {100 * fractions[worst]:.0f} % of its limit) although the probe '
+            f"predicted at most {100 * config.limit_fraction:g} %: the rig departs from the probe's linear "
+            'prediction (a nonlinear specimen, or a preload that the tared load cell does not read); '
+            'lower identification.limit_fraction'
+        )
     frequency, response, coherence = frf_h1(x_c[settle:], x_m[settle:], fs, config.segment_length)
     band = (frequency > 0.0) & (frequency <= config.bandwidth)
     frequency, coherence = frequency[band], coherence[band]
@@ -232,5 +338,79 @@ def identify(rig: Rig, config: IdentificationConfig) -> IdentificationResult:
     else:
         noise_frequency, noise_psd = np.zeros(0), np.zeros(0)
     return IdentificationResult(
-        fit, frequency, response, coherence, noise_frequency, noise_psd, saturated, config.bandwidth
+        fit,
+        frequency,
+        response,
+        coherence,
+        noise_frequency,
+        noise_psd,
+        saturated,
+        config.bandwidth,
+        amplitude,
+        config.amplitude,
+        fractions,
+        config.min_coherence,
     )
+
+
+def simulated_limits(rig: Rig) -> RigLimits:
+    """The simulated actuator's stroke, velocity and force limits (``actuator.limits.*``)."""
+    if not isinstance(rig, SimulatedRig):
+        raise ValueError('a rig that is not simulated: give identify() its limits (RigLimits)')
+    config = rig.actuator.config
+    return RigLimits(config.stroke_limit, config.velocity_limit, config.force_limit)
+
+
+def limit_signals(
+    x_m: NDArray[np.float64], f_e: NDArray[np.float64], config: IdentificationConfig
+) -> dict[str, NDArray[np.float64]]:
+    """What each limit (:data:`LIMIT_NAMES`) is judged on: the stroke x_m (m), its velocity (m/s), the force (N).
+
+    The velocity is the derivative of x_m low-passed at twice the bandwidth (the command has
+    nothing above the bandwidth; the LVDT's noise has).
+    """
+    fs = config.sample_rate
+    velocity = np.gradient(x_m) * fs
+    b, a = signal.butter(2, min(2.0 * config.bandwidth, 0.4 * fs), fs=fs)
+    if x_m.size > 3 * len(a):
+        velocity = signal.filtfilt(b, a, velocity)
+    return {'stroke': x_m, 'velocity': velocity, 'force': f_e}
+
+
+def safe_amplitude(
+    rig: Rig, probe: NDArray[np.float64], config: IdentificationConfig, limits: RigLimits, settle: int
+) -> float:
+    """The test's amplitude: the configured one, or lower so that the predicted peaks stay within the limits.
+
+    ``probe`` is the start of the test's command at the configured amplitude; it is run at
+    ``probe.fraction`` of it (:data:`PROBE_BACKOFF` times lower again while a limit acts). Each
+    signal is split into its value at rest y0 (the first samples, before the fade-in has moved
+    the rig; zero for the velocity) and the part that scales with the amplitude, so that at m
+    times the configured amplitude its peak is at most ``|y0| + max|y - y0| m / probe scale``.
+    """
+    scale = config.probe_fraction
+    for _ in range(PROBE_TRIES):
+        x_m, f_e = run_sequence(rig, probe * scale)
+        if not isinstance(rig, SimulatedRig) or rig.actuator.saturated_steps == 0:
+            break
+        scale /= PROBE_BACKOFF
+    else:
+        raise IdentificationLimitError(
+            f'identification.amplitude {config.amplitude:g} m: a limit acted even on a probe at '
+            f'{config.amplitude * scale * PROBE_BACKOFF:.3g} m RMS; lower identification.amplitude'
+        )
+    rest = max(1, min(settle // 4, round(0.05 * config.sample_rate)))
+    multipliers = [1.0]
+    for name, values in limit_signals(x_m, f_e, config).items():
+        limit = limits.values()[name]
+        at_rest = 0.0 if name == 'velocity' else float(np.median(values[:rest]))
+        room = config.limit_fraction * limit - abs(at_rest)
+        if room <= 0.0:
+            raise IdentificationLimitError(
+                f'identification.limit_fraction {config.limit_fraction:g}: at rest the {name} is already '
+                f'{at_rest:.4g}, at or above that fraction of its limit {limit:g}'
+            )
+        dynamic = float(np.max(np.abs(values - at_rest)))
+        if dynamic > 0.0:
+            multipliers.append(scale * room / dynamic)
+    return config.amplitude * min(multipliers)

@@ -8,6 +8,7 @@ import pytest
 import yaml
 from actuator_setups import setup_files
 
+from riac_msgs_py.frf import read_frf
 from riac_msgs_py.parameters import load_parameter_files
 from riac_ros.cli import main
 
@@ -39,14 +40,52 @@ def test_identify_prints_controller_yaml(capsys):
     assert out.startswith('# riac identify: fit error')
 
 
-def test_identify_reports_saturation(tmp_path, capsys):
-    # 20 mm RMS of BLWN asks setup A's actuator for far more than 90 mm/s.
+def test_a_loud_test_is_lowered_to_stay_within_the_limits_and_writes_its_frf(tmp_path, capsys):
+    # 20 mm RMS of BLWN asks setup A's actuator for far more than 90 mm/s: the probe lowers it.
     override = tmp_path / 'loud.yaml'
     override.write_text(
         'identification:\n  ros__parameters:\n    amplitude: 0.02\n    duration: 8.0\n', encoding='utf-8'
     )
+    out = tmp_path / 'out'
+    assert main(['identify', '--params', *setup_files('setup_a'), str(override), '--json', '--out', str(out)]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert summary['saturated_steps'] == 0
+    assert summary['requested_amplitude_m'] == 0.02
+    assert summary['amplitude_m'] < 0.002
+    assert max(summary['peak_fraction_of_limits'].values()) <= 0.5
+    assert 'ran at' in captured.err
+    frf = read_frf(out / 'frf.csv')  # what riac design --frf reads
+    assert frf.frequency[-1] == summary['bandwidth_hz']
+    assert len(frf.frequency) > 100
+
+
+def test_a_test_that_no_amplitude_keeps_within_the_limits_is_refused(tmp_path, capsys):
+    # at rest the untared load cell reads the damper's accumulator force, 71.5 N: more than half the limit
+    override = tmp_path / 'weak.yaml'
+    override.write_text(
+        'identification:\n  ros__parameters:\n    damper: true\n    duration: 8.0\n'
+        'actuator:\n  ros__parameters:\n    limits: {force: 100.0}\n'
+        'mr_damper:\n  ros__parameters:\n    load_cell: {tare: false}\n',
+        encoding='utf-8',
+    )
+    assert main(['identify', '--params', *setup_files('setup_a'), str(override)]) == 1
+    err = capsys.readouterr().err
+    assert 'identification.limit_fraction 0.5: at rest the force is already -7' in err
+
+
+def test_a_limit_met_in_the_test_all_the_same_is_a_fault_not_a_warning(tmp_path, capsys):
+    # the load cell is tared, so the probe does not see the 71.5 N preload that the actuator carries
+    override = tmp_path / 'tared.yaml'
+    override.write_text(
+        'identification:\n  ros__parameters:\n    damper: true\n    duration: 8.0\n'
+        'actuator:\n  ros__parameters:\n    limits: {force: 100.0}\n',
+        encoding='utf-8',
+    )
     assert main(['identify', '--params', *setup_files('setup_a'), str(override), '--json']) == 1
-    assert json.loads(capsys.readouterr().out)['saturated_steps'] > 0
+    captured = capsys.readouterr()
+    assert captured.out == ''
+    assert 'an actuator limit acted during the test' in captured.err
 
 
 def test_identify_bad_parameter_names_the_key(tmp_path, capsys):

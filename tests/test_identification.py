@@ -223,3 +223,58 @@ def test_identify_refuses_incoherent_data():
 )
 def test_refusals_name_the_key(text, key, tmp_path):
     assert_refused(tmp_path, 'identification', text, key, IdentificationConfig.from_parameters)
+
+
+def two_section_plant(f1: float, f2: float, zeta: float = 0.7) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Two second-order sections at ``f1`` and ``f2`` Hz, unit DC gain."""
+    w1, w2 = 2 * np.pi * f1, 2 * np.pi * f2
+    denominator = np.polymul([1.0, 2 * zeta * w1, w1**2], [1.0, 2 * zeta * w2, w2**2])
+    return (float(denominator[-1]),), tuple(float(v) for v in denominator)
+
+
+def test_a_fast_plant_is_identified_within_the_limits_with_the_default_settings() -> None:
+    # The issue: a 22 / 85 Hz plant under 1 mm RMS to 50 Hz met the 90 mm/s limit on 23860 steps and
+    # was fitted 44 % off; the probe now lowers the amplitude first.
+    plant = two_section_plant(22.0, 85.0)
+    parameters = with_actuator(
+        setup_parameters('setup_a'), **{'plant.numerator': plant[0], 'plant.denominator': plant[1]}
+    )
+    config = IdentificationConfig.from_values({**IDENTIFICATION_SCHEMA.defaults(), 'noise_duration': 0.0})
+    assert (config.amplitude, config.bandwidth) == (1e-3, 50.0)
+    result = identify(SimulatedRig.from_parameters(parameters, damper=False), config)
+    assert result.saturated_steps == 0
+    assert result.amplitude < 0.5 * config.amplitude  # the probe had to lower it
+    assert result.peak_fractions['velocity'] <= config.limit_fraction
+    magnitude, phase = response_errors(
+        result.fit.frequency_response(result.frequency), response(plant, result.frequency), result.frequency, BAND
+    )
+    assert magnitude < 0.05
+    assert phase < 5.0
+
+
+def test_a_mode_the_fit_misses_is_reported_as_a_residual_peak() -> None:
+    # setup A's Eq. 33 with a lightly damped 67 Hz mode (zeta 0.02, as the RTHS benchmark's transfer
+    # system has), measured to 100 Hz: a fourth-order fit cannot follow it all.
+    w = 2 * np.pi * 67.0
+    mode = ([w**2], [1.0, 2 * 0.02 * w, w**2])
+    plant = (tuple(np.polymul(EQ33[0], mode[0])), tuple(np.polymul(EQ33[1], mode[1])))
+    parameters = with_actuator(
+        setup_parameters('setup_a'), **{'plant.numerator': plant[0], 'plant.denominator': plant[1]}
+    )
+    values = {**IDENTIFICATION_SCHEMA.defaults(), 'bandwidth': 100.0, 'noise_duration': 0.0, 'duration': 32.0}
+    result = identify(SimulatedRig.from_parameters(parameters, damper=False), IdentificationConfig.from_values(values))
+    peaks = result.residual_peaks()
+    assert peaks, 'no residual peak reported'
+    for peak in peaks:  # each one real: the true plant departs from the fit there as the measurement says
+        f = peak['frequency_hz']
+        assert 60.0 <= f <= 100.0
+        assert abs(20 * np.log10(peak['ratio'])) > 3.0
+        true_ratio = abs(response(plant, [f])[0] / result.fit.frequency_response(np.array([f]))[0])
+        assert true_ratio == pytest.approx(peak['ratio'], rel=0.2)
+    assert result.summary()['residual_peaks'] == peaks
+
+
+def test_eq33_has_no_residual_peak() -> None:
+    parameters = setup_parameters('setup_a')
+    config = IdentificationConfig.from_values({**IDENTIFICATION_SCHEMA.defaults(), 'noise_duration': 0.0})
+    assert identify(SimulatedRig.from_parameters(parameters, damper=False), config).residual_peaks() == []
