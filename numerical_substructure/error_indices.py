@@ -7,6 +7,7 @@ equally long histories sampled at ``fs``; the tracking error is
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -86,7 +87,7 @@ def benchmark_indices(
     J5, NRMS (std-based) and peak error (%) of x_m against reference floor 1.
     With ``floors`` (N, 3) too, the hybrid run's floor displacements: J6, J7 the
     NRMS errors of floors 2 and 3, J8, J9 their peak errors (%).  Unlike the
-    benchmark's script, nothing is rounded.
+    benchmark's script, nothing is rounded (:func:`rounded_as_the_benchmark` rounds as it does).
     """
     d, m = _pair(x_d, x_m)
     if np.std(d) == 0.0:
@@ -108,6 +109,23 @@ def benchmark_indices(
             out['J8'] = _peak(hyb[:, 1] - ref[:, 1], ref[:, 1])
             out['J9'] = _peak(hyb[:, 2] - ref[:, 2], ref[:, 2])
     return out
+
+
+def rounded_as_the_benchmark(indices: dict[str, float]) -> dict[str, float]:
+    """``indices`` of :func:`benchmark_indices` rounded as ``F4_evaluation.m`` does.
+
+    ``J1 = round(10000 delay_s) / 10`` (ms, to 0.1 ms) and ``Jn = round(10000 ratio) / 100``
+    (%, to 0.01 %), with MATLAB's ``round``: halves away from zero (Python's ``round`` takes
+    halves to even).
+    """
+
+    def matlab_round(value: float) -> float:
+        return math.copysign(math.floor(abs(value) + 0.5), value)
+
+    return {
+        key: matlab_round(10.0 * value) / 10.0 if key == 'J1' else matlab_round(100.0 * value) / 100.0
+        for key, value in indices.items()
+    }
 
 
 def frequency_evaluation_index(

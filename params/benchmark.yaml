@@ -89,7 +89,8 @@ riac_controller:
       # Residual delay Td of the H-infinity loop (alpha = Td fs): the design predicts 5.67 ms at 5 Hz on this plant
       # (riac design --params benchmark: suggested_feedforward_delay_ms); with 5.7 ms `riac tune --params benchmark`
       # (BLWN 0.1 mm to 20 Hz, read below 5 Hz) measures a residual delay within 0.01 ms of 0 on the simulated rig.
-      delay: 5.7e-3
+      delay: 5.7e-3                # MEASURED: `riac tune --params benchmark` reads 5.42 ms below 5 Hz and proposes
+                                   # Td + 1/fs = 5.67 ms (2-core VM, Python 3.11.7); 5.7 ms is within 0.05 ms of it
     antiwindup:
       # CHOSEN (riac_ros/control/anti_windup.py): limits x_c's rate inside the controller and conditions its states on it.
       # Passive off (paper section 5) the valve's 0.09 m/s flow limit saturates; without this the loop winds up and the
@@ -155,35 +156,38 @@ mr_damper:
       bits: 18                     # BENCH: 18-bit A/D
       range: 8900.0                # BENCH (N): the force limit
 
-# identification (riac identify), setup A. Status per NUMBERS.md.
+# identification (riac identify) of the benchmark's transfer system. CHOSEN unless marked.
 identification:
   ros__parameters:
-    amplitude: 1.0e-3              # CHOSEN (m RMS): Fig. 10 shows a mm-level record; no limit acts
-    bandwidth: 50.0                # CHOSEN (Hz): the paper's "1? Hz" lost its digits; 50 Hz covers the 30 Hz
-                                   # the fit is judged to (NUMBERS.md's 20 Hz is the tracking test, not this)
+    amplitude: 1.0e-3              # CHOSEN (m RMS): the probe keeps the test within limit_fraction of the limits
+                                   # (velocity 48 % of the 1 m/s CHOSEN limit here, so it runs at 1 mm)
+    bandwidth: 100.0               # CHOSEN (Hz): above the transfer system's lightly damped ~67 Hz mode, so the
+                                   # fit follows it (to 50 Hz a fit loses it: |G| 1.45 against 0.067 there)
     duration: 64.0                 # CHOSEN (s)
     settle_time: 2.0               # CHOSEN (s)
-    segment_length: 4096           # CHOSEN: 0.25 Hz resolution, 31 Welch averages
-    damper: false                  # SEED: "identified without MR damper attached"
+    segment_length: 16384          # CHOSEN: 0.25 Hz resolution at 4096 Hz, 31 Welch averages
+    damper: false                  # BENCH: G holds the specimen's interaction (actuator csi.enabled false)
     noise_duration: 16.0           # CHOSEN (s)
+    limit_fraction: 0.5            # CHOSEN: the predicted peaks stay within half of each actuator limit
     fit:
-      numerator_order: 0           # SEED: Eq. 2 / Eq. 33 form
-      denominator_order: 4         # SEED: Eq. 2
+      numerator_order: 0           # BENCH: the transfer system has no finite zero
+      denominator_order: 5         # BENCH: 2nd-order servo-valve, actuator and specimen: 5th order
       iterations: 30               # CHOSEN
       min_coherence: 0.5           # CHOSEN
+    # Measured by `riac identify --params benchmark` (2-core VM, Python 3.11.7): the fit is within
+    # 0.025 % and 0.01 deg of the transfer system to 30 Hz; no residual peak; no limit acts.
 
-# tuning (riac tune), setup A: the paper's design stage 3 (Fig. 8). Status per NUMBERS.md.
+# tuning (riac tune) on the benchmark's plant: the paper's design stage 3 (Fig. 8). CHOSEN unless marked.
 tuning:
   ros__parameters:
-    amplitude: 1.0e-4              # CHOSEN (m RMS): to 20 Hz the command stays under the 0.3 m/s velocity
-                                   # interlock (0.2 mm clamps 104 of 18432 steps; riac tune then exits 1)
-    bandwidth: 20.0                # INFERRED (NUMBERS.md): BLWN to 20 Hz in simulation (12 Hz in the lab)
-    delay_band: 5.0                # CHOSEN (Hz): the RTHS band (0.5 x El Centro, first mode 2.89 Hz SEED); the
+    amplitude: 1.0e-4              # CHOSEN (m RMS): to 20 Hz no interlock or limit acts (saturated steps 0)
+    bandwidth: 20.0                # CHOSEN (Hz): beyond the RTHS band, as for the paper's setups (NUMBERS.md)
+    delay_band: 5.0                # CHOSEN (Hz): the RTHS band (0.4 x El Centro on the benchmark's frame); the
                                    # feed-forward cancels a constant delay, the loop's grows with frequency
     duration: 16.0                 # CHOSEN (s)
     settle_time: 2.0               # CHOSEN (s)
-    segment_length: 1024           # CHOSEN: 1 Hz FRF resolution, 31 Welch averages
-    damper: true                   # CHOSEN: with the specimen at mr_damper.voltage, as the RTHS runs
+    segment_length: 1024           # CHOSEN: 4 Hz FRF resolution at 4096 Hz, 127 Welch averages
+    damper: true                   # CHOSEN: with the linear specimen, as the RTHS runs (G holds its interaction)
     estimator: cross_correlation   # CHOSEN: cross_correlation | fei (riac_ros/studies/tuning.py says why)
 
 bridge:

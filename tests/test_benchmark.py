@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from actuator_sim.actuator import ACTUATOR_SCHEMA, ActuatorConfig, PlantForm
-from actuator_sim.identification import IDENTIFICATION_SCHEMA
+from actuator_sim.identification import IDENTIFICATION_SCHEMA, IdentificationConfig, identify, response_errors
 from actuator_sim.mr_damper import MR_DAMPER_SCHEMA, MRDamperConfig, SpecimenKind
+from actuator_sim.rig import SimulatedRig
 from actuator_sim.transfer_system import draw_plant
 from numerical_substructure.error_indices import benchmark_indices
 from numerical_substructure.substructure_config import SUBSTRUCTURE_SCHEMA
@@ -78,3 +79,26 @@ def test_riac_tracks_plants_drawn_from_the_uncertainty(seed):
     plant = ActuatorConfig.from_parameters(parameters).command_path
     assert plant[1] != ControllerConfig.from_parameters(parameters).plant_denominator
     assert tracking_j2(parameters) < 5.0
+
+
+def test_the_bundled_identification_finds_the_fifth_order_plant_within_the_limits():
+    # benchmark.yaml's own identification section: BLWN to 100 Hz (past the 67 Hz mode), a fifth-order
+    # fit, the probe's limit_fraction; judged against the transfer system the simulator runs.
+    parameters = benchmark()
+    config = IdentificationConfig.from_parameters(parameters)
+    assert (config.bandwidth, config.denominator_order) == (100.0, 5)
+    rig = SimulatedRig.from_parameters(parameters, damper=config.damper)
+    result = identify(rig, config)
+    assert result.saturated_steps == 0
+    assert max(result.peak_fractions.values()) <= config.limit_fraction
+    assert result.residual_peaks() == []
+    magnitude, phase = response_errors(
+        result.fit.frequency_response(result.frequency),
+        rig.actuator.config.plant.frequency_response(result.frequency),
+        result.frequency,
+        30.0,
+    )
+    assert magnitude < 0.01
+    assert phase < 1.0
+    poles = np.roots(result.fit.denominator)
+    assert abs(poles[np.argmax(np.abs(poles.imag))]) / (2 * np.pi) == pytest.approx(67.2, abs=0.5)

@@ -12,6 +12,7 @@ from numerical_substructure.error_indices import (
     equivalent_frequency,
     frequency_evaluation_index,
     paper_indices,
+    rounded_as_the_benchmark,
     tracking_error,
 )
 
@@ -136,3 +137,14 @@ def test_bad_inputs() -> None:
         frequency_evaluation_index(_sine(2.0), _sine(2.0), FS, weight_power=0.0)
     with pytest.raises(ValueError, match=r'\(N, 3\)'):
         benchmark_indices(_sine(2.0), _sine(2.0), FS, reference=np.zeros((T.size, 2)))
+
+
+def test_rounded_as_the_benchmark_rounds_halves_away_from_zero_as_matlab_does() -> None:
+    # F4_evaluation.m: J1 = round(10000 delay) / 10 (ms), Jn = round(10000 ratio) / 100 (%)
+    exact = {'J1': 0.732421875, 'J2': 0.125, 'J3': 10.4049, 'J9': 0.005}
+    rounded = rounded_as_the_benchmark(exact)
+    assert rounded['J1'] == 0.7  # 3 steps at 4096 Hz
+    assert rounded['J2'] == 0.13  # Python's round(12.5) is 12: MATLAB's is 13
+    assert rounded['J3'] == 10.4
+    assert rounded['J9'] == 0.01  # round(0.5): MATLAB 1, Python 0
+    assert set(rounded) == set(exact)

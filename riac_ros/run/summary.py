@@ -18,6 +18,7 @@ from numerical_substructure.error_indices import (
     delay_by_cross_correlation,
     frequency_evaluation_index,
     paper_indices,
+    rounded_as_the_benchmark,
 )
 
 FloatArray = NDArray[np.float64]
@@ -116,6 +117,7 @@ def summarize(history: RunHistory, reference_floors: FloatArray | None = None) -
         summary['benchmark'] = benchmark_indices(
             history.x_d, history.x_m, history.sample_rate, floors=history.floors, reference=reference_floors
         )
+        summary['benchmark_rounded'] = rounded_as_the_benchmark(summary['benchmark'])
         reference_peaks = np.max(np.abs(reference_floors), axis=0)
         summary['reference_peak_floor_displacement'] = reference_peaks.tolist()
         summary['peak_floor_error'] = (
