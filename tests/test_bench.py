@@ -55,6 +55,8 @@ MEASURE_KEYS = {
     'deadline_loop_miss_rate',
     'udp_round_trip_us',
     'lockstep_composed_steps_per_s',
+    'rclpy_floor_steps_per_s',
+    'lockstep_composed_floor_ratio',
     'lockstep_composed_wall_s',
     'lockstep_processes_steps_per_s',
     'lockstep_processes_wall_s',
@@ -170,3 +172,25 @@ def test_measure_median_ratio_and_goal(
 def test_measure_without_goal() -> None:
     item = Measure('x', 'x', 'u', (2.0,)).as_dict()
     assert (item['goal'], item['goal_kind'], item['goal_ratio'], item['meets_goal']) == (None, None, None, None)
+
+
+def test_the_floor_ratio_is_the_composed_rate_over_the_floors_repeat_by_repeat(
+    quick: tuple[dict[str, Any], Path],
+) -> None:
+    measures = quick[0]['measures']
+    composed = measures['lockstep_composed_steps_per_s']['samples']
+    floor = measures['rclpy_floor_steps_per_s']['samples']
+    ratios = [c / f for c, f in zip(composed, floor, strict=True)]
+    assert measures['lockstep_composed_floor_ratio']['samples'] == pytest.approx(ratios, rel=1e-12)
+    assert measures['lockstep_composed_floor_ratio']['goal'] == 0.7
+
+
+def test_the_floor_has_the_runs_nodes_and_topics_and_every_message_arrives() -> None:
+    from riac_msgs_py.status import NodeName
+    from riac_msgs_py.topics import RECORDED_TOPICS
+    from riac_ros.studies.bench.rclpy_floor import TOPOLOGY, rclpy_floor_steps_per_second
+
+    assert set(TOPOLOGY) == {name.value for name in NodeName} - {NodeName.BRIDGE.value}
+    published = [topic for _, outputs in TOPOLOGY.values() for topic in outputs]
+    assert sorted(published) == sorted(RECORDED_TOPICS)  # each recorded topic has one publisher, as in a run
+    assert rclpy_floor_steps_per_second(300, 1024.0, timeout=60.0) > 0.0  # it finishes: every input came

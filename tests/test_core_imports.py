@@ -12,6 +12,8 @@ import pkgutil
 import subprocess
 import sys
 
+import pytest
+
 import actuator_sim
 import numerical_substructure
 import riac_msgs_py
@@ -29,6 +31,7 @@ ROS_MODULES = {
     'riac_msgs_py.ros_parameters',
     'riac_ros.controller_node',
     'riac_ros.recorder_node',
+    'riac_ros.studies.bench.rclpy_floor',
 }
 #: Top-level packages that only a ROS installation has.
 ROS_PACKAGES = (
@@ -91,6 +94,7 @@ def test_the_blocker_would_catch_a_node_module() -> None:
 LEAN_NODES = ('actuator_sim.actuator_node', 'actuator_sim.mr_damper_node', 'numerical_substructure.node')
 
 
+@pytest.mark.ros
 def test_the_simulated_rig_and_substructure_nodes_start_without_scipy_signal() -> None:
     script = (
         'import json, sys\n'

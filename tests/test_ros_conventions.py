@@ -102,7 +102,8 @@ def test_two_namespaced_runs_with_sim_time_on_one_domain_stay_apart(
             # closed form: duration x sample_rate steps, numbered 0.. from the stamps; on applied, the
             # simulated actuator's end-of-run ramp follows (numbered on)
             numbered = series.step.tolist()
-            assert numbered[:steps] == list(range(steps)), topic
+            recorder_log = results[namespace][NodeName.RECORDER][1][-3000:]
+            assert numbered[:steps] == list(range(steps)), f'{topic}: {len(numbered)} steps; recorder: {recorder_log}'
             assert numbered == list(range(len(numbered))), topic
             assert len(numbered) == steps or topic.endswith('/applied'), topic
         names = {record.node for record in run.status}

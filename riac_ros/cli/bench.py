@@ -18,7 +18,9 @@ JSON (``--json``), stable keys:
     ``rig_step_us``; ``integrator_step_us.<kind>`` (cr, newmark, zoh); ``interlock_step_us``;
   - ``offline_real_time_factor`` (goal at least 50), ``offline_wall_s``, ``offline_step_us``;
   - ``deadline_loop_miss_rate`` (bare Python loop at 1024 Hz), ``udp_round_trip_us``;
-  - ``lockstep_composed_steps_per_s`` (goal at least 5000), ``lockstep_composed_wall_s``,
+  - ``lockstep_composed_steps_per_s`` (goal at least 5000), ``rclpy_floor_steps_per_s`` (the same
+    topology forwarding bytes only, :mod:`riac_ros.studies.bench.rclpy_floor`),
+    ``lockstep_composed_floor_ratio`` (goal at least 0.7), ``lockstep_composed_wall_s``,
     ``lockstep_processes_steps_per_s`` (goal at least 1024), ``lockstep_processes_wall_s``;
   - ``realtime_deadline_miss_rate`` and ``realtime_late_rate`` (goal at most 0.001),
     ``realtime_faulted``;

@@ -53,6 +53,8 @@ if TYPE_CHECKING:
 
 #: The real-time step rate the goals are stated at (the paper's 1024 Hz).
 GOAL_RATE = 1024.0
+#: Issue 13: riac's composed lockstep rate at least this fraction of the rclpy floor's.
+FLOOR_RATIO_GOAL = 0.7
 
 #: A ROS run of the bench gives up after this many seconds plus ``RUN_TIMEOUT_PER_S`` per second of record
 #: (start-up takes ~10 s with one process per node here; the loop runs well above real time).
@@ -380,6 +382,24 @@ def ros_run(parameter_set: ParameterSet, workdir: Path, *, processes: bool = Fal
         raise RiacError(f'ROS run in {workdir} left no complete bag (timeout {timeout:g} s): {exc}') from exc
 
 
+def rclpy_floor_run(steps: int, sample_rate: float) -> float:
+    """Steps/s of the rclpy floor (:mod:`riac_ros.studies.bench.rclpy_floor`) over ``steps`` steps.
+
+    Raises
+    ------
+    RiacError
+        If the chain did not connect or finish in time.
+    """
+    from riac_ros.studies.bench.rclpy_floor import rclpy_floor_steps_per_second
+
+    try:
+        return rclpy_floor_steps_per_second(
+            steps, sample_rate, RUN_TIMEOUT_BASE + RUN_TIMEOUT_PER_S * steps / sample_rate
+        )
+    except RuntimeError as exc:
+        raise RiacError(str(exc)) from exc
+
+
 def ros_lockstep_run(parameter_set: ParameterSet, workdir: Path, *, processes: bool) -> dict[str, float]:
     """One lockstep ROS run: loop steps/s (from the bag) and wall time including start-up.
 
@@ -436,7 +456,10 @@ def ros_measures(
     lockstep_set = with_duration(parameter_set, sizes.lockstep_duration)
     processes_set = with_duration(parameter_set, sizes.processes_duration)
     realtime_set = with_duration(parameter_set, sizes.realtime_duration)
+    lockstep_config = SubstructureConfig.from_parameters(lockstep_set)
+    floor_steps, sample_rate = lockstep_config.run_steps(), lockstep_config.sample_rate
     kinds: dict[str, tuple[str, Callable[[Path], dict[str, float]]]] = {
+        'floor': ('rclpy floor, composed', lambda _d: {'steps_per_s': rclpy_floor_run(floor_steps, sample_rate)}),
         'composed': ('ROS lockstep composed', lambda d: ros_lockstep_run(lockstep_set, d, processes=False)),
         'processes': ('ROS lockstep multi-process', lambda d: ros_lockstep_run(processes_set, d, processes=True)),
         'rt': ('ROS real time composed', lambda d: realtime_run(realtime_set, d)),
@@ -453,7 +476,7 @@ def ros_measures(
     for kind, (label, _run) in kinds.items():
         if not runs[kind]:
             raise RiacError(f'every {label} run failed: ' + '; '.join(failures))
-    composed, multi, realtime = runs['composed'], runs['processes'], runs['rt']
+    floor, composed, multi, realtime = runs['floor'], runs['composed'], runs['processes'], runs['rt']
 
     def column(runs: list[dict[str, float]], key: str) -> tuple[float, ...]:
         return tuple(run[key] for run in runs)
@@ -466,6 +489,19 @@ def ros_measures(
             'steps/s',
             column(composed, 'steps_per_s'),
             5000.0,
+        ),
+        Measure(
+            'rclpy_floor_steps_per_s',
+            '  rclpy floor: the same nodes, topics, QoS and messages, forwarding only',
+            'steps/s',
+            column(floor, 'steps_per_s'),
+        ),
+        Measure(
+            'lockstep_composed_floor_ratio',
+            '  composed lockstep / rclpy floor (repeat by repeat)',
+            'ratio',
+            tuple(r['steps_per_s'] / f['steps_per_s'] for r, f in zip(composed, floor, strict=False)),
+            FLOOR_RATIO_GOAL,
         ),
         Measure(
             'lockstep_composed_wall_s',
