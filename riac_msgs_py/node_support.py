@@ -20,6 +20,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -52,6 +53,9 @@ from riac_msgs_py.topics import JOINT_NAMES, Topic
 
 #: Seconds between two looks at a stop request while spinning.
 STOP_POLL = 0.05
+#: Seconds a node that ends a run without fault waits for its subscribers (the recorder) to acknowledge
+#: every message it published: a reliable message lost on the way is resent only while its writer lives.
+ACK_TIMEOUT = 5.0
 
 
 class RiacNode(Node):
@@ -189,6 +193,21 @@ class RiacNode(Node):
         if self.run_length is not None and self.steps_done >= self.run_length:
             self.finish()
 
+    def wait_for_acks(self, timeout: float = ACK_TIMEOUT) -> bool:
+        """After a run without fault: wait (at most ``timeout`` s in all) until every subscriber has every message.
+
+        Returns True when all were acknowledged. After a fault nothing is awaited: a subscriber may be
+        the node that failed, and the bag needs the run only up to the fault.
+        """
+        if self.fault is not None:
+            return False
+        deadline = time.monotonic() + timeout
+        acknowledged = True
+        for publisher in self.publishers:
+            left = deadline - time.monotonic()
+            acknowledged = left > 0.0 and publisher.wait_for_all_acked(Duration(seconds=left)) and acknowledged
+        return acknowledged
+
     def close(self) -> None:
         """Flush outputs before the node is destroyed (the recorder closes its bag)."""
 
@@ -250,6 +269,7 @@ def run_node(factory: Callable[[Sequence[str], Sequence[str]], RiacNode], args: 
         pass
     finally:
         if node is not None:
+            node.wait_for_acks()
             node.close()
             node.destroy_node()
         rclpy.try_shutdown()

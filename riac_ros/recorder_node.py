@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState
 
 from riac_msgs_py.bag import FLUSH_PERIOD, SAMPLE_RATE_KEY, BagWriter
 from riac_msgs_py.messages import status_values
-from riac_msgs_py.node_support import RiacNode, run_node
+from riac_msgs_py.node_support import ACK_TIMEOUT, RiacNode, run_node
 from riac_msgs_py.parameters import Param, Schema
 from riac_msgs_py.qos import loop_qos, status_qos
 from riac_msgs_py.status import COUNT_PREFIX, TRUE, NodeName, StatusKey, StatusText, run_of
@@ -43,6 +43,11 @@ from riac_msgs_py.topics import LOOP_TOPICS, MESSAGE_TYPES, Topic
 
 #: Seconds without a message, once every awaited node has ended, after which a faulted run's bag is closed.
 SETTLE = 0.2
+#: Seconds between two ticks of the drain timer.
+DRAIN_TICK = 0.05
+#: A tick this late means the recorder itself was not running (a loaded machine): the time it was
+#: away is not silence of the others, whose messages may be waiting, unread, in its queues.
+STARVED = 10 * DRAIN_TICK
 
 #: The duration rmw reports for "no limit" (RMW_DURATION_INFINITE), as rosbag2 stores it.
 INFINITE = QosTime(9223372036, 854775807)
@@ -129,7 +134,7 @@ class RecorderNode(RiacNode):
         self.faults: list[str] = []
         self.write_error: OSError | None = None
         self._closing = False
-        self._last_message = time.monotonic()
+        self._last_message = self._last_tick = time.monotonic()
         self._ended: set[str] = set()
         self._recording: list[Subscription] = [
             self.create_subscription(JointState, name, self._writer_callback(name), qos, raw=True)
@@ -144,7 +149,7 @@ class RecorderNode(RiacNode):
         self._heard: set[str] = set()
         self._expected_names = self.expected_topics()
         self._ready = False
-        self._drain_timer = self.create_timer(0.05, self.drain_callback)
+        self._drain_timer = self.create_timer(DRAIN_TICK, self.drain_tick)
         self._ready_timer = self.create_timer(0.02, self.ready_callback)
         self._writer_check_timer = self.create_timer(FLUSH_PERIOD, self.writer_check_callback)
         self.get_logger().info(f'recording to {self.path}')
@@ -232,6 +237,14 @@ class RecorderNode(RiacNode):
         self._closing = True
         self.drain_callback()
 
+    def drain_tick(self) -> None:
+        """The drain timer: :meth:`drain_callback`; time this process was not running is not silence."""
+        now = time.monotonic()
+        if now - self._last_tick > STARVED:
+            self._last_message = max(self._last_message, now)
+        self._last_tick = now
+        self.drain_callback()
+
     def drain_callback(self) -> None:
         """Once closing: finish when nothing came for the drain time, or for a moment once all awaited nodes ended.
 
@@ -243,9 +256,13 @@ class RecorderNode(RiacNode):
         silent = time.monotonic() - self._last_message
         drain = self.values['bag.drain_timeout']
         if not self._closing:
-            # Done, and a topic short of the run (matched after its first messages had left the
-            # publisher's history): once nothing comes for the drain time, nothing more will.
-            if silent >= drain:
+            # Done, and a topic short of the run: matched after its first messages had left the
+            # publisher's history, or a message lost on the way that its writer has not resent yet
+            # (it does while it lives, for up to ACK_TIMEOUT s after the run). Once nothing comes for
+            # the drain time, and for ACK_TIMEOUT more while a short topic's writer is still there,
+            # nothing more will.
+            writers_left = any(self.count_publishers(name) for name in self.short_topics())
+            if silent >= drain + (ACK_TIMEOUT if writers_left else 0.0):
                 self.get_logger().warning(f'closing a bag short of the {self.run_length} steps: {self.short_topics()}')
                 self.finish()
             return

@@ -481,6 +481,7 @@ def _run_composed(
             for node in nodes:
                 teardown.callback(node.destroy_node)
                 teardown.callback(node.close)
+                teardown.callback(node.wait_for_acks)
 
 
 def _node_classes(run: RunNodes) -> dict[NodeName, Callable[[Sequence[str], Sequence[str]], Any]]:
