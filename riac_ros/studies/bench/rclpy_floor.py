@@ -95,8 +95,8 @@ class ForwardingNode(Node):
 
     @property
     def done(self) -> bool:
-        """Every step's inputs have come."""
-        return all(count >= self.steps + self._lags[topic] for topic, count in self.received.items())
+        """Every input has come for every step (for the pacing node: the last step's force too)."""
+        return all(count >= self.steps for count in self.received.values())
 
 
 def rclpy_floor_steps_per_second(steps: int, sample_rate: float, timeout: float = 60.0) -> float:
@@ -126,7 +126,7 @@ def rclpy_floor_steps_per_second(steps: int, sample_rate: float, timeout: float 
             executor.spin_until_future_complete(pacing.finished, timeout_sec=timeout)
             if not pacing.finished.done():
                 raise RuntimeError(f'the rclpy floor did not finish {steps} steps in {timeout:g} s')
-            return (steps - 1) / (time.perf_counter() - started)
+            return steps / (time.perf_counter() - started)
         finally:
             executor.shutdown(timeout_sec=1.0)
             for node in nodes:
