@@ -118,9 +118,8 @@ class ActuatorNode(SteppedNode):
         self.start_ramp(cause)
 
     def start_ramp(self, cause: str) -> None:
-        """Trip the interlock and ramp to the safe position, one step per sample period; finish when done."""
-        if not self.interlock.tripped:
-            self.interlock.trip(cause)
+        """Trip the interlock (once) and ramp to the safe position, one step per sample period; finish when done."""
+        self.interlock.trip(cause)
         if self._ramp_timer is None:
             self._ramp_left = self.interlock.ramp_steps_bound()
             self._ramp_timer = self.create_timer(1.0 / self.sample_rate, self.ramp_callback)

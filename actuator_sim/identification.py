@@ -21,6 +21,7 @@ continuous plant whose ZOH discretization the controller uses.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -54,9 +55,6 @@ PROBE_TRIES = 3
 #: The measured FRF departs from the fit by more than this, dB: a residual peak (a mode the fit misses).
 RESIDUAL_PEAK_DB = 3.0
 
-#: The limits a probe is judged against, by name.
-LIMIT_NAMES = ('stroke', 'velocity', 'force')
-
 
 class IdentificationLimitError(RiacError, RuntimeError):
     """The identification cannot stay within the rig's limits (or a limit acted during its test)."""
@@ -71,8 +69,8 @@ class RigLimits:
     force: float
 
     def values(self) -> dict[str, float]:
-        """By name (:data:`LIMIT_NAMES`)."""
-        return {'stroke': self.stroke, 'velocity': self.velocity, 'force': self.force}
+        """By name: stroke, velocity, force."""
+        return dataclasses.asdict(self)
 
 
 @dataclass(frozen=True)
@@ -295,9 +293,9 @@ def identify(rig: Rig, config: IdentificationConfig, limits: RigLimits | None = 
         x_c *= amplitude / config.amplitude
     x_m, f_e = run_sequence(rig, x_c)
     saturated = rig.actuator.saturated_steps if isinstance(rig, SimulatedRig) else -1
+    limit = limits.values()
     fractions = {
-        name: float(np.max(np.abs(values))) / limits.values()[name]
-        for name, values in limit_signals(x_m, f_e, config).items()
+        name: float(np.max(np.abs(values))) / limit[name] for name, values in limit_signals(x_m, f_e, config).items()
     }
     if saturated > 0 or max(fractions.values()) >= 1.0:
         worst = max(fractions, key=lambda name: fractions[name])
@@ -364,7 +362,7 @@ def simulated_limits(rig: Rig) -> RigLimits:
 def limit_signals(
     x_m: NDArray[np.float64], f_e: NDArray[np.float64], config: IdentificationConfig
 ) -> dict[str, NDArray[np.float64]]:
-    """What each limit (:data:`LIMIT_NAMES`) is judged on: the stroke x_m (m), its velocity (m/s), the force (N).
+    """What each of :class:`RigLimits` is judged on: the stroke x_m (m), its velocity (m/s), the force (N).
 
     The velocity is the derivative of x_m low-passed at twice the bandwidth (the command has
     nothing above the bandwidth; the LVDT's noise has).
@@ -401,8 +399,9 @@ def safe_amplitude(
         )
     rest = max(1, min(settle // 4, round(0.05 * config.sample_rate)))
     multipliers = [1.0]
+    by_name = limits.values()
     for name, values in limit_signals(x_m, f_e, config).items():
-        limit = limits.values()[name]
+        limit = by_name[name]
         at_rest = 0.0 if name == 'velocity' else float(np.median(values[:rest]))
         room = config.limit_fraction * limit - abs(at_rest)
         if room <= 0.0:

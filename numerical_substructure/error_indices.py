@@ -49,11 +49,11 @@ def delay_by_cross_correlation(x_d: ArrayLike, x_m: ArrayLike, fs: float, *, max
     parts at that lag and its neighbours is then fitted with a parabola, whose
     vertex gives the sub-sample delay.
     """
+    import scipy.signal  # here, not at import: scipy.signal takes 2 s to import, and a node never needs it
+
     d, m = _pair(x_d, x_m)
     n = d.size
     max_lag = max(1, min(round(max_delay * fs), n - 3))
-    import scipy.signal  # here, not at import: scipy.signal takes 2 s to import, and a node never needs it
-
     full = scipy.signal.correlate(m - m.mean(), d - d.mean(), mode='full', method='fft')
     lags = np.arange(-max_lag, max_lag + 1)
     unbiased = full[lags + n - 1] / (n - np.abs(lags))

@@ -193,20 +193,20 @@ class RiacNode(Node):
         if self.run_length is not None and self.steps_done >= self.run_length:
             self.finish()
 
-    def wait_for_acks(self, timeout: float = ACK_TIMEOUT) -> bool:
+    def wait_for_acks(self, timeout: float = ACK_TIMEOUT) -> None:
         """After a run without fault: wait (at most ``timeout`` s in all) until every subscriber has every message.
 
-        Returns True when all were acknowledged. After a fault nothing is awaited: a subscriber may be
-        the node that failed, and the bag needs the run only up to the fault.
+        After a fault nothing is awaited: a subscriber may be the node that failed, and the bag needs
+        the run only up to the fault.
         """
         if self.fault is not None:
-            return False
+            return
         deadline = time.monotonic() + timeout
-        acknowledged = True
         for publisher in self.publishers:
             left = deadline - time.monotonic()
-            acknowledged = left > 0.0 and publisher.wait_for_all_acked(Duration(seconds=left)) and acknowledged
-        return acknowledged
+            if left <= 0.0:
+                return
+            publisher.wait_for_all_acked(Duration(seconds=left))
 
     def close(self) -> None:
         """Flush outputs before the node is destroyed (the recorder closes its bag)."""

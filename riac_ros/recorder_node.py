@@ -241,7 +241,7 @@ class RecorderNode(RiacNode):
         """The drain timer: :meth:`drain_callback`; time this process was not running is not silence."""
         now = time.monotonic()
         if now - self._last_tick > STARVED:
-            self._last_message = max(self._last_message, now)
+            self._last_message = now
         self._last_tick = now
         self.drain_callback()
 
@@ -261,9 +261,10 @@ class RecorderNode(RiacNode):
             # (it does while it lives, for up to ACK_TIMEOUT s after the run). Once nothing comes for
             # the drain time, and for ACK_TIMEOUT more while a short topic's writer is still there,
             # nothing more will.
-            writers_left = any(self.count_publishers(name) for name in self.short_topics())
+            short = self.short_topics()
+            writers_left = any(self.count_publishers(name) for name in short)
             if silent >= drain + (ACK_TIMEOUT if writers_left else 0.0):
-                self.get_logger().warning(f'closing a bag short of the {self.run_length} steps: {self.short_topics()}')
+                self.get_logger().warning(f'closing a bag short of the {self.run_length} steps: {short}')
                 self.finish()
             return
         awaited = set(self.values['bag.wait_for']) or self._heard - {self.get_name()}

@@ -161,7 +161,7 @@ class BridgeNode(SteppedNode):
     # --- faults, the ramp and the end ----------------------------------------------------------
     def finish_when_complete(self) -> None:
         """Once every step of the run is done: the safe-stop ramp to the safe position, then finish."""
-        if self.run_length is not None and self.steps_done >= self.run_length and self.fault is None:
+        if self.run_length is not None and self.steps_done >= self.run_length:
             self.start_ramp(END_OF_RUN)
 
     def on_fault(self, cause: str) -> None:
@@ -169,9 +169,8 @@ class BridgeNode(SteppedNode):
         self.start_ramp(cause)
 
     def start_ramp(self, cause: str) -> None:
-        """Trip the interlock and send the safe-stop ramp (a thread); it finishes the node when done."""
-        if self.interlock.tripped is None:
-            self.interlock.trip(cause)
+        """Trip the interlock (once) and send the safe-stop ramp (a thread); it finishes the node when done."""
+        self.interlock.trip(cause)
         if self._ramp is None:
             self._ramp = threading.Thread(
                 target=self._run_ramp, args=(self.link.last_sent_step + 1,), name='riac-bridge-ramp', daemon=True

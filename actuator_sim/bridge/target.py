@@ -116,6 +116,11 @@ class TargetLog:
             self._out.write(LOG_HEADER + '\n')
             self._out.flush()
 
+    @property
+    def active(self) -> bool:
+        """Whether rows are kept or written (else the target need not make them)."""
+        return self._keep or self._out is not None
+
     def append(self, row: LogRow) -> None:
         """One applied step."""
         if self._keep:
@@ -293,7 +298,6 @@ class ReferenceTarget:
         except OSError:
             self._socket.close()
             raise
-        self._record = record or log_path is not None
         self._spoofer: socket.socket | None = None
         self._forger = Key(np.random.default_rng(seed + 1).bytes(32))
         self._receive = bytearray(MAX_DATAGRAM)
@@ -400,7 +404,7 @@ class ReferenceTarget:
         if self._refused_since:
             status |= TargetStatus.REFUSED
             self._refused_since = False
-        if self._record:
+        if self._log.active:
             self._log.append((self._sequence, step, x_c, self._flags, x_m, f_e, int(status)))
         self.summary.steps += 1
         self._answer(self.summary.steps - 1, step, x_m, f_e, int(status))

@@ -490,7 +490,7 @@ def check(scenario: Scenario, interlock: InterlockConfig, result: RosRunResult, 
     outcome.max_ramp_rate = float(np.max(np.abs(np.diff(ramp)), initial=0.0) * fs)
     if outcome.max_ramp_rate > interlock.safe_rate * (1 + RATE_TOLERANCE):
         fail(f'ramp rate {outcome.max_ramp_rate:g} m/s past interlock.safe.rate {interlock.safe_rate:g} m/s')
-    safe = 0.0 if SafeMode(interlock.safe_mode) is SafeMode.ZERO else float(ramp[0])
+    safe = safe_position(interlock, float(ramp[0]) if ramp.size else 0.0)
     if final.get(StatusKey.INTERLOCK_TRIPPED, 'no') == 'no' or not ramp.size or ramp[-1] != safe:
         fail(f'no safe-stop ramp to {safe:g} m on applied (final status {final.get("message", "none")!r})')
     # the bridge's ramp opens by sending the last command again (the target may not have it)
@@ -501,6 +501,11 @@ def check(scenario: Scenario, interlock: InterlockConfig, result: RosRunResult, 
         check_target_log(outcome, interlock, result.target_log)
         check_drops(outcome, result.status.get(NodeName.BRIDGE, {}))
     return outcome
+
+
+def safe_position(interlock: InterlockConfig, held: float) -> float:
+    """Where a safe-stop ramp must end: zero, or (``interlock.safe.mode`` hold) ``held``, where it started."""
+    return 0.0 if SafeMode(interlock.safe_mode) is SafeMode.ZERO else held
 
 
 def check_target_log(outcome: Outcome, interlock: InterlockConfig, log: Path) -> None:
@@ -520,7 +525,7 @@ def check_target_log(outcome: Outcome, interlock: InterlockConfig, log: Path) ->
     target_rate = float(np.max(np.abs(np.diff(window)), initial=0.0) * interlock.sample_rate)
     if target_rate > interlock.safe_rate * (1 + RATE_TOLERANCE):
         outcome.failures.append(f'the target ramped at {target_rate:g} m/s')
-    if window[-1] != (0.0 if SafeMode(interlock.safe_mode) is SafeMode.ZERO else window[0]):
+    if window[-1] != safe_position(interlock, float(window[0])):
         outcome.failures.append(f'the target ended its ramp at {window[-1]:g} m, not at the safe position')
 
 

@@ -459,8 +459,14 @@ def ros_measures(
     lockstep_config = SubstructureConfig.from_parameters(lockstep_set)
     floor_steps, sample_rate = lockstep_config.run_steps(), lockstep_config.sample_rate
     kinds: dict[str, tuple[str, Callable[[Path], dict[str, float]]]] = {
-        'floor': ('rclpy floor, composed', lambda _d: {'steps_per_s': rclpy_floor_run(floor_steps, sample_rate)}),
-        'composed': ('ROS lockstep composed', lambda d: ros_lockstep_run(lockstep_set, d, processes=False)),
+        # beside its own floor, so that each ratio pairs two measurements of one repeat
+        'composed': (
+            'ROS lockstep composed and its rclpy floor',
+            lambda d: {
+                **ros_lockstep_run(lockstep_set, d, processes=False),
+                'floor_steps_per_s': rclpy_floor_run(floor_steps, sample_rate),
+            },
+        ),
         'processes': ('ROS lockstep multi-process', lambda d: ros_lockstep_run(processes_set, d, processes=True)),
         'rt': ('ROS real time composed', lambda d: realtime_run(realtime_set, d)),
     }
@@ -476,7 +482,7 @@ def ros_measures(
     for kind, (label, _run) in kinds.items():
         if not runs[kind]:
             raise RiacError(f'every {label} run failed: ' + '; '.join(failures))
-    floor, composed, multi, realtime = runs['floor'], runs['composed'], runs['processes'], runs['rt']
+    composed, multi, realtime = runs['composed'], runs['processes'], runs['rt']
 
     def column(runs: list[dict[str, float]], key: str) -> tuple[float, ...]:
         return tuple(run[key] for run in runs)
@@ -494,13 +500,13 @@ def ros_measures(
             'rclpy_floor_steps_per_s',
             '  rclpy floor: the same nodes, topics, QoS and messages, forwarding only',
             'steps/s',
-            column(floor, 'steps_per_s'),
+            column(composed, 'floor_steps_per_s'),
         ),
         Measure(
             'lockstep_composed_floor_ratio',
             '  composed lockstep / rclpy floor (repeat by repeat)',
             'ratio',
-            tuple(r['steps_per_s'] / f['steps_per_s'] for r, f in zip(composed, floor, strict=False)),
+            tuple(run['steps_per_s'] / run['floor_steps_per_s'] for run in composed),
             FLOOR_RATIO_GOAL,
         ),
         Measure(
