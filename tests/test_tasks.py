@@ -14,6 +14,7 @@ import pytest
 
 from riac_ros.studies.reproduce.study import quick_options, reproduce
 from riac_ros.studies.tasks import Execution, run_tasks
+from tests.conftest import SHARED_RECORDS
 
 #: A Dask cluster of worker processes on this host: run alone, not beside other tests (scripts/test).
 pytestmark = pytest.mark.serial
@@ -70,7 +71,38 @@ def test_serial_tasks_keep_their_order() -> None:
     assert run_tasks(_square, [3, 1, 2], Execution(serial=True, progress=False)) == [9, 1, 4]
 
 
-@pytest.mark.slow  # not yet seen to pass here: it did not finish within 500 s on this machine (closing note)
+def test_every_task_runs_with_one_blas_thread_serially_and_on_the_workers(scheduler: str) -> None:
+    # A lambda goes to the workers by value (cloudpickle); they cannot import this test module.
+    libraries = lambda _task: __import__('threadpoolctl').threadpool_info()  # noqa: E731
+    serial = run_tasks(libraries, [0], Execution(serial=True, progress=False))
+    spread = run_tasks(libraries, [0, 1], Execution(scheduler=scheduler, progress=False))
+    for found in serial + spread:
+        threads = {library['num_threads'] for library in found if library['user_api'] == 'blas'}
+        assert threads == {1}, found
+
+
+def test_a_study_grid_is_the_same_to_the_last_digit_serially_and_on_two_workers(scheduler: str, tmp_path: Path) -> None:
+    # Setup B, Kobe, drawn rigs, 12 s: long enough that a run's delay estimate differs in its last digits with
+    # the number of BLAS threads (the parent has one per core, Dask's workers one) unless each task has one.
+    from riac_ros.studies.grid import load_study, run_study
+
+    path = tmp_path / 'study.yaml'
+    kobe = SHARED_RECORDS / 'kobe.csv'
+    path.write_text(
+        f"study: {{setups: [setup_b], records: {{'{kobe}': 0.3}}, compensators: [riac, inverse_compensation], "
+        "damper: 'on', duration: 12.0, monte_carlo_samples: 2, seed: 11}\n",
+        encoding='utf-8',
+    )
+    grid = load_study(path)
+    serial = run_study(grid, Execution(serial=True, progress=False))
+    spread = run_study(grid, Execution(scheduler=scheduler, progress=False))
+    assert len(serial) == 4
+    assert repr([{k: v for k, v in r.items() if k != 'wall_s'} for r in spread]) == repr(
+        [{k: v for k, v in r.items() if k != 'wall_s'} for r in serial]
+    )
+
+
+@pytest.mark.slow  # about 6 min here: the quick reproduction serially, then on two workers
 def test_reproduce_quick_is_the_same_serially_and_on_two_workers(scheduler: str) -> None:
     from riac_ros.studies.reproduce.study import find_records
 

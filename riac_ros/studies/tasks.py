@@ -3,7 +3,10 @@
 :func:`run_tasks` maps a function over task descriptions and returns the results in the tasks'
 order.  Each task carries everything it needs, its seed included, and the function is pure: so
 the results are the same, to the last digit, serially (``serial=True``), on a local cluster or on
-any number of remote workers.
+any number of remote workers.  That needs one more thing: every task runs with one BLAS thread
+(:func:`one_blas_thread`).  OpenBLAS splits a product differently over 2 threads than over 1, which
+changes the last digits of a long run's sums (measured: every Table III case's ``delay_ms`` differed
+between the parent and a process started with ``OMP_NUM_THREADS=1``, as Dask's nanny starts its workers).
 
 Without a scheduler address a ``distributed.LocalCluster`` starts with one single-threaded worker
 process per core; with one (``tcp://host:8786``) the tasks go to that cluster.  Every task is
@@ -12,6 +15,7 @@ retried :data:`RETRIES` times, so a lost worker's task runs again elsewhere.
 
 from __future__ import annotations
 
+import functools
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -75,15 +79,32 @@ class ProgressBar:
         self.stream.flush()
 
 
+def one_blas_thread(function: Callable[[Task], Result], task: Task) -> Result:
+    """``function(task)`` with every BLAS library of the process limited to one thread (threadpoolctl).
+
+    The numeric libraries are imported first, so that each BLAS a task may load is loaded, and limited, before it runs.
+    """
+    import control  # noqa: F401  (loads slycot's and scipy's BLAS)
+    import scipy.linalg  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return function(task)
+
+
 def run_tasks(
     function: Callable[[Task], Result], tasks: Sequence[Task], execution: Execution, label: str = 'tasks'
 ) -> list[Result]:
-    """``[function(task) for task in tasks]``, on Dask unless ``execution.serial``; in the tasks' order."""
+    """``[function(task) for task in tasks]``, on Dask unless ``execution.serial``; in the tasks' order.
+
+    Each call runs with one BLAS thread (:func:`one_blas_thread`), serially and on every worker.
+    """
     bar = ProgressBar(label, len(tasks), enabled=execution.progress)
+    single = functools.partial(one_blas_thread, function)
     if execution.serial or not tasks:
         results = []
         for task in tasks:
-            results.append(function(task))
+            results.append(single(task))
             bar.advance()
         return results
     from distributed import Client, LocalCluster, as_completed
@@ -98,7 +119,7 @@ def run_tasks(
         )
     client = Client(cluster if cluster is not None else execution.scheduler)
     try:
-        futures = client.map(function, list(tasks), retries=RETRIES, pure=False)
+        futures = client.map(single, list(tasks), retries=RETRIES, pure=False)
         for _ in as_completed(futures):
             bar.advance()
         return list(client.gather(futures))
