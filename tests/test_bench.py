@@ -63,12 +63,35 @@ MEASURE_KEYS = {
     'realtime_deadline_miss_rate',
     'realtime_late_rate',
     'realtime_faulted',
+    'bridge_lockstep_j1',
+    *(
+        f'bridge_realtime_{kind}_{measure}'
+        for kind in ('composed', 'processes')
+        for measure in (
+            'j1_ratio',
+            'j1',
+            'fresh_fraction',
+            'predicted_fraction',
+            'held_fraction',
+            'latency_p50_us',
+            'latency_p90_us',
+            'latency_p99_us',
+            'latency_max_us',
+            'faulted',
+        )
+    ),
+}
+BRIDGE_FRACTIONS = {
+    f'bridge_realtime_{kind}_{measure}'
+    for kind in ('composed', 'processes')
+    for measure in ('fresh_fraction', 'predicted_fraction', 'held_fraction', 'faulted')
 }
 FRACTIONS = {
     'deadline_loop_miss_rate',
     'realtime_deadline_miss_rate',
     'realtime_late_rate',
     'realtime_faulted',
+    *BRIDGE_FRACTIONS,
 }
 MEASURE_FIELDS = {'label', 'unit', 'median', 'min', 'max', 'samples', 'goal', 'goal_kind', 'goal_ratio', 'meets_goal'}
 
@@ -124,6 +147,26 @@ def test_quick_bench_values_are_sane(quick: tuple[dict[str, Any], Path]) -> None
     assert rtf == pytest.approx([0.5 / w for w in wall], rel=1e-9)
 
 
+@pytest.mark.parametrize('kind', ['composed', 'processes'])
+def test_quick_bench_bridge_real_time_accounts_for_every_tick_and_pairs_j1(
+    quick: tuple[dict[str, Any], Path], kind: str
+) -> None:
+    measures = quick[0]['measures']
+    key = f'bridge_realtime_{kind}'
+    # every tick of the target was fresh, predicted or held, run by run
+    ticks = zip(
+        *(measures[f'{key}_{tick}_fraction']['samples'] for tick in ('fresh', 'predicted', 'held')), strict=True
+    )
+    assert [sum(run) for run in ticks] == pytest.approx([1.0] * len(measures[f'{key}_j1']['samples']))
+    # the ratio is each run's J1 over the lockstep J1 of the same case
+    lockstep = measures['bridge_lockstep_j1']['samples'][0]
+    assert measures[f'{key}_j1_ratio']['samples'] == pytest.approx(
+        [j / lockstep for j in measures[f'{key}_j1']['samples']]
+    )
+    latency = [measures[f'{key}_latency_{p}_us']['median'] for p in ('p50', 'p90', 'p99', 'max')]
+    assert latency == sorted(latency)
+
+
 def test_offline_breakdown_accounts_for_the_whole_step(quick: tuple[dict[str, Any], Path]) -> None:
     summary = quick[0]
     breakdown = summary['offline_breakdown']
@@ -136,7 +179,13 @@ def test_offline_breakdown_accounts_for_the_whole_step(quick: tuple[dict[str, An
 
 def test_quick_bench_kept_the_runs_bags(quick: tuple[dict[str, Any], Path]) -> None:
     runs = quick[1] / 'runs'
-    assert sorted(p.name for p in runs.iterdir()) == ['composed-0', 'processes-0', 'rt-0']
+    assert sorted(p.name for p in runs.iterdir()) == [
+        'bridge_composed-0',
+        'bridge_processes-0',
+        'composed-0',
+        'processes-0',
+        'rt-0',
+    ]
     assert all((p / 'bag' / 'metadata.yaml').is_file() for p in runs.iterdir())
 
 

@@ -24,6 +24,12 @@ JSON (``--json``), stable keys:
     ``lockstep_processes_steps_per_s`` (goal at least 1024), ``lockstep_processes_wall_s``;
   - ``realtime_deadline_miss_rate`` and ``realtime_late_rate`` (goal at most 0.001),
     ``realtime_faulted``;
+  - real time through the bridge to ``riac-reference-target``, for ``<kind>`` ``composed`` and
+    ``processes``: ``bridge_realtime_<kind>_j1_ratio`` (J1 over ``bridge_lockstep_j1``, the lockstep
+    J1 of the same case; goal at most 1.25 composed, 2 multi-process), ``bridge_realtime_<kind>_j1``,
+    ``bridge_realtime_<kind>_{fresh,predicted,held}_fraction`` (of the target's ticks),
+    ``bridge_realtime_<kind>_latency_{p50,p90,p99,max}_us`` (the loop's step) and
+    ``bridge_realtime_<kind>_faulted``;
 - ``offline_breakdown``: ``controller``, ``rig``, ``integrator``, ``interlock``, ``engine`` ->
   ``us`` (median cost per step) and ``share`` (of the offline engine's step);
 - ``failures``: one line per ROS run that broke (fault in lockstep, hang, incomplete bag) and

@@ -13,6 +13,10 @@ repeat; :class:`Measure` holds the samples of one quantity with its goal (issues
   process start-up and discovery are left out;
 - the real-time 1024 Hz composed run's deadline-miss rate and late-force rate (goal < 0.1 %),
   beside the floor of a bare Python absolute-deadline loop with the same sleep-then-spin wait;
+- real time through the bridge to ``riac-reference-target`` (the target keeping the clock),
+  composed and one process per node (issue 13): the fractions of the target's ticks that applied a
+  fresh, a predicted and a held command, the step latency percentiles, and J1 beside the lockstep
+  J1 of the same case (the offline engine, which lockstep ROS runs equal to the last digit);
 - the loopback UDP round trip of a bridge-protocol command packet to an echo in another
   process: the floor that one networked exchange per step cannot beat.
 """
@@ -34,15 +38,17 @@ from typing import TYPE_CHECKING, Any
 from actuator_sim.bridge.link import poll_until
 from actuator_sim.bridge.protocol import COMMAND_SIZE, encode_command, generate_key
 from actuator_sim.interlocks import interlock_from_parameters
+from numerical_substructure.error_indices import paper_indices
 from numerical_substructure.substructure_config import SubstructureConfig
 from riac_msgs_py.bag import log_times
 from riac_msgs_py.errors import RiacError
 from riac_msgs_py.parameters import WILDCARD, ParameterSet, overlay
 from riac_msgs_py.runtime_parameters import TimingMode
-from riac_msgs_py.status import PACING_NODE, StatusKey
+from riac_msgs_py.status import LATENCY_KEYS, PACING_NODE, NodeName, StatusKey
 from riac_msgs_py.topics import Topic
 from riac_ros.control.config import ControllerConfig
 from riac_ros.run.engine import run_offline
+from riac_ros.run.options import ActuatorKind
 from riac_ros.studies.bench.controller import measure_controller_costs
 from riac_ros.studies.bench.rig import bench_rig
 from riac_ros.studies.bench.substructure import measure_step_costs
@@ -55,6 +61,12 @@ if TYPE_CHECKING:
 GOAL_RATE = 1024.0
 #: Issue 13: riac's composed lockstep rate at least this fraction of the rclpy floor's.
 FLOOR_RATIO_GOAL = 0.7
+#: Issue 13: J1 in real time through the bridge at most this many times the lockstep J1, composed and
+#: one process per node.
+BRIDGE_J1_GOALS = {False: 1.25, True: 2.0}
+
+#: The target's tick kinds counted on the bridge's status (``target.<kind>``), reported as fractions.
+TICK_KINDS = ('fresh', 'predicted', 'held')
 
 #: A ROS run of the bench gives up after this many seconds plus ``RUN_TIMEOUT_PER_S`` per second of record
 #: (start-up takes ~10 s with one process per node here; the loop runs well above real time).
@@ -140,11 +152,13 @@ class BenchSizes:
     lockstep_duration: float
     processes_duration: float
     realtime_duration: float
+    bridge_duration: float
     deadline_loop_steps: int
     round_trips: int
 
 
-#: ``riac bench``: 40 s offline records, 10 s ROS and real-time runs, 5 repeats (3 of the ROS runs).
+#: ``riac bench``: 40 s offline records, 10 s ROS and real-time runs, 40 s real time through the bridge
+#: (issue 13's case), 5 repeats (3 of the ROS runs).
 FULL = BenchSizes(
     repeats=5,
     ros_repeats=3,
@@ -153,6 +167,7 @@ FULL = BenchSizes(
     lockstep_duration=10.0,
     processes_duration=4.0,
     realtime_duration=10.0,
+    bridge_duration=40.0,
     deadline_loop_steps=4096,
     round_trips=5000,
 )
@@ -166,6 +181,7 @@ QUICK = BenchSizes(
     lockstep_duration=0.25,
     processes_duration=1.0,
     realtime_duration=0.25,
+    bridge_duration=0.5,
     deadline_loop_steps=256,
     round_trips=200,
 )
@@ -363,7 +379,9 @@ def loop_steps_per_second(bag: Path) -> float:
     return float((stamps.shape[0] - 1) / ((stamps[-1] - stamps[0]) / 1e9))
 
 
-def ros_run(parameter_set: ParameterSet, workdir: Path, *, processes: bool = False) -> RosRunResult:
+def ros_run(
+    parameter_set: ParameterSet, workdir: Path, *, processes: bool = False, actuator: ActuatorKind = ActuatorKind.SIM
+) -> RosRunResult:
     """One ROS run in the new directory ``workdir`` (its bag, parameter file and logs there).
 
     Raises
@@ -377,7 +395,9 @@ def ros_run(parameter_set: ParameterSet, workdir: Path, *, processes: bool = Fal
     duration = SubstructureConfig.from_parameters(parameter_set).ground_motion().duration
     timeout = RUN_TIMEOUT_BASE + RUN_TIMEOUT_PER_S * duration
     try:
-        return run_ros(parameter_set, bag=workdir / 'bag', processes=processes, timeout=timeout, workdir=workdir)
+        return run_ros(
+            parameter_set, bag=workdir / 'bag', processes=processes, timeout=timeout, workdir=workdir, actuator=actuator
+        )
     except (KeyError, ValueError, FileNotFoundError) as exc:
         raise RiacError(f'ROS run in {workdir} left no complete bag (timeout {timeout:g} s): {exc}') from exc
 
@@ -416,14 +436,17 @@ def ros_lockstep_run(parameter_set: ParameterSet, workdir: Path, *, processes: b
     return {'steps_per_s': loop_steps_per_second(result.bag), 'wall_s': result.wall_s}
 
 
+def in_real_time(parameter_set: ParameterSet) -> ParameterSet:
+    """``parameter_set`` with every node in real time."""
+    return overlay(parameter_set, WILDCARD, {'timing.mode': TimingMode.REALTIME.value}, 'riac bench')
+
+
 def realtime_run(parameter_set: ParameterSet, workdir: Path) -> dict[str, float]:
     """One composed real-time run: deadline-miss and late-force rates of the pacing node.
 
     A run that faulted on persistent lateness still counts, over the steps it paced.
     """
-    result = ros_run(
-        overlay(parameter_set, WILDCARD, {'timing.mode': TimingMode.REALTIME.value}, 'riac bench'), workdir
-    )
+    result = ros_run(in_real_time(parameter_set), workdir)
     pacing = result.status.get(PACING_NODE, {})
     steps = int(pacing.get(StatusKey.STEPS, '0'))
     fault = result.summary()['fault']
@@ -434,6 +457,72 @@ def realtime_run(parameter_set: ParameterSet, workdir: Path) -> dict[str, float]
         'late_rate': int(pacing[StatusKey.LATE_INPUTS]) / steps,
         'faulted': 1.0 if fault else 0.0,
     }
+
+
+def bridge_realtime_run(parameter_set: ParameterSet, workdir: Path, *, processes: bool) -> dict[str, float]:
+    """One real-time run through the bridge to the reference target: its ticks, latency and J1.
+
+    The target keeps the clock; the fractions are of its ticks (``target.fresh``, ``predicted``,
+    ``held`` on the bridge's final status), the latency percentiles the pacing node's (the whole
+    loop's step, us), J1 the run's (paper Eq. 40), ``faulted`` 1 for a run that faulted.
+
+    Raises
+    ------
+    RiacError
+        If the run stepped too little for J1.
+    """
+    result = ros_run(in_real_time(parameter_set), workdir, processes=processes, actuator=ActuatorKind.BRIDGE)
+    if result.history.steps < 3:
+        raise RiacError(
+            f'real-time bridge run in {workdir} stepped {result.history.steps} steps: {result.summary()["fault"]}'
+        )
+    bridge = result.status.get(NodeName.BRIDGE.value, {})
+    ticks = {kind: float(bridge.get(f'target.{kind}', 'nan')) for kind in TICK_KINDS}
+    total = sum(ticks.values())
+    pacing = result.status.get(PACING_NODE, {})
+    return {
+        **{f'{kind}_fraction': count / total for kind, count in ticks.items()},
+        **{key.value: float(pacing.get(key, 'nan')) for key in LATENCY_KEYS},
+        'J1': float(paper_indices(result.history.x_d, result.history.x_m)['J1']),
+        'faulted': 1.0 if result.summary()['fault'] else 0.0,
+    }
+
+
+def lockstep_j1(parameter_set: ParameterSet) -> float:
+    """J1 (paper Eq. 40) of ``parameter_set``'s case in lockstep: the offline engine's."""
+    history = run_offline(parameter_set)
+    return float(paper_indices(history.x_d, history.x_m)['J1'])
+
+
+def bridge_measures(name: str, runs: list[dict[str, float]], lockstep: float, goal: float) -> list[Measure]:
+    """The measures of the real-time bridge runs ``runs`` (composed or processes): ``bridge_realtime_<name>_*``."""
+    key = f'bridge_realtime_{name}'
+    label = f'real time through the bridge, {name}'
+
+    def column(item: str) -> tuple[float, ...]:
+        return tuple(run[item] for run in runs)
+
+    measures = [
+        Measure(
+            f'{key}_j1_ratio',
+            f'{label}: J1 / lockstep J1',
+            'ratio',
+            tuple(r['J1'] / lockstep for r in runs),
+            goal,
+            GoalKind.AT_MOST,
+        ),
+        Measure(f'{key}_j1', '  J1 (real time)', '', column('J1')),
+    ]
+    measures += [
+        Measure(f'{key}_{kind}_fraction', f'  target ticks {kind}', 'fraction', column(f'{kind}_fraction'))
+        for kind in TICK_KINDS
+    ]
+    measures += [
+        Measure(f'{key}_latency_{k.value}', f'  step latency {k.value.removesuffix("_us")}', 'us', column(k.value))
+        for k in LATENCY_KEYS
+    ]
+    measures.append(Measure(f'{key}_faulted', '  runs that faulted', 'fraction', column('faulted')))
+    return measures
 
 
 def ros_measures(
@@ -456,6 +545,7 @@ def ros_measures(
     lockstep_set = with_duration(parameter_set, sizes.lockstep_duration)
     processes_set = with_duration(parameter_set, sizes.processes_duration)
     realtime_set = with_duration(parameter_set, sizes.realtime_duration)
+    bridge_set = with_duration(parameter_set, sizes.bridge_duration)
     lockstep_config = SubstructureConfig.from_parameters(lockstep_set)
     floor_steps, sample_rate = lockstep_config.run_steps(), lockstep_config.sample_rate
     kinds: dict[str, tuple[str, Callable[[Path], dict[str, float]]]] = {
@@ -469,6 +559,14 @@ def ros_measures(
         ),
         'processes': ('ROS lockstep multi-process', lambda d: ros_lockstep_run(processes_set, d, processes=True)),
         'rt': ('ROS real time composed', lambda d: realtime_run(realtime_set, d)),
+        'bridge_composed': (
+            'real time through the bridge, composed',
+            lambda d: bridge_realtime_run(bridge_set, d, processes=False),
+        ),
+        'bridge_processes': (
+            'real time through the bridge, multi-process',
+            lambda d: bridge_realtime_run(bridge_set, d, processes=True),
+        ),
     }
     runs: dict[str, list[dict[str, float]]] = {kind: [] for kind in kinds}
     for repeat in range(sizes.ros_repeats):
@@ -488,6 +586,12 @@ def ros_measures(
         return tuple(run[key] for run in runs)
 
     at_most = GoalKind.AT_MOST
+    lockstep = lockstep_j1(bridge_set)
+    bridge = [
+        *bridge_measures('composed', runs['bridge_composed'], lockstep, BRIDGE_J1_GOALS[False]),
+        *bridge_measures('processes', runs['bridge_processes'], lockstep, BRIDGE_J1_GOALS[True]),
+        Measure('bridge_lockstep_j1', f'  lockstep J1 of the same {sizes.bridge_duration:g} s case', '', (lockstep,)),
+    ]
     return [
         Measure(
             'lockstep_composed_steps_per_s',
@@ -540,6 +644,7 @@ def ros_measures(
             'realtime_late_rate', '  steps with late force', 'fraction', column(realtime, 'late_rate'), 1e-3, at_most
         ),
         Measure('realtime_faulted', '  runs that faulted (lateness)', 'fraction', column(realtime, 'faulted')),
+        *bridge,
     ]
 
 
