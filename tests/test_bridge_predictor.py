@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -81,3 +83,24 @@ def test_a_prediction_never_moves_faster_than_max_step() -> None:
         predictor.tick(step)
     out = [predictor.tick(step)[0] for step in range(3, 8)]
     assert out == pytest.approx([0.0015, 0.002, 0.0025, 0.003, 0.0035])
+
+
+def test_a_late_safe_stop_ramp_is_held_never_run_past_its_safe_position() -> None:
+    # The host's ramp x = 0.004 - 0.001 s toward 0 comes two ticks late, packet by packet. Extrapolated
+    # (order 1) the target would pass 0; from the first ramp command on it holds the newest one instead.
+    def run(stop: bool) -> list[float]:
+        predictor = CommandPredictor(PredictorConfig(order=1, predict_ticks=16, hold_ticks=16, correct_ticks=1))
+        outputs = []
+        for step in range(5):
+            if stop and step == 1:
+                predictor.stop_extrapolating()
+            predictor.push(step, 0.004 - 0.001 * step)
+            outputs += [predictor.tick(2 * step + k)[0] for k in (0, 1)]  # the host at half the target's rate
+        outputs += [predictor.tick(10 + k)[0] for k in range(5)]  # the END command (0.0) came last
+        return outputs
+
+    extrapolated, held = run(stop=False), run(stop=True)
+    assert min(extrapolated) < -0.001  # the ramp run past zero
+    assert min(held) == 0.0
+    assert held[-1] == 0.0
+    assert all(b <= a for a, b in itertools.pairwise(held))  # monotone onto the safe position

@@ -26,6 +26,11 @@ CORRECTING output moves at most ``max_step`` from the previous output (an extrap
 outruns the actuator). Commands for a step not newer than the newest accepted one are stale and
 ignored.
 
+A host's safe-stop ramp is never extrapolated (:meth:`CommandPredictor.stop_extrapolating`, called
+for the first command flagged RAMP or END): from then on the polynomial is of degree 0 through the
+newest command, so a ramp packet that comes late is held, never run past (an extrapolated ramp
+overshoots its safe position); the horizons and the correction stay as they are.
+
 References
 ----------
 .. [1] A. Schellenberg, S. Mahin, G. Fenves, "Advanced implementation of hybrid simulation",
@@ -132,6 +137,11 @@ class CommandPredictor:
         self._output: float | None = None
         self.counts = dict.fromkeys(TickKind, 0)
         self.correcting = False
+        self.extrapolating = True
+
+    def stop_extrapolating(self) -> None:
+        """From now on predict by holding the newest command (degree 0): a host's safe-stop ramp is applied as sent."""
+        self.extrapolating = False
 
     @property
     def newest(self) -> int | None:
@@ -146,10 +156,11 @@ class CommandPredictor:
         self._history.append((step, x_c))
         return True
 
-    def _trajectory(self, history: tuple[tuple[int, float], ...], step: int) -> tuple[float, TickKind]:
-        newest = history[-1][0]
+    def _trajectory(self, points: tuple[tuple[int, float], ...], step: int) -> tuple[float, TickKind]:
+        """The value at ``step`` of the commands ``points`` (fresh, or their polynomial) and its kind."""
+        newest = points[-1][0]
         horizon = step - newest
-        for s_i, x_i in reversed(history):
+        for s_i, x_i in reversed(points):
             if s_i == step:
                 return x_i, TickKind.FRESH
         config = self.config
@@ -157,7 +168,7 @@ class CommandPredictor:
         if horizon > config.predict_ticks:
             step = newest + config.predict_ticks
             kind = TickKind.HELD if horizon <= config.horizon else TickKind.FAULT
-        return lagrange(history, step), kind
+        return lagrange(points, step), kind
 
     def tick(self, step: int) -> tuple[float, TickKind]:
         """The command to apply at the tick standing for ``step``, and its kind.
@@ -169,15 +180,15 @@ class CommandPredictor:
         """
         if not self._history:
             raise RuntimeError('no command accepted yet')
-        history = tuple(self._history)
-        c, kind = self._trajectory(history, step)
-        if history != self._basis and self._last_kind in (TickKind.PREDICTED, TickKind.HELD):
+        points = tuple(self._history) if self.extrapolating else (self._history[-1],)
+        c, kind = self._trajectory(points, step)
+        if points != self._basis and self._last_kind in (TickKind.PREDICTED, TickKind.HELD):
             would, _ = self._trajectory(self._basis, step)
             if self._remaining > 0:
                 would += self._offset * (self._remaining - 1) / self.config.correct_ticks
             self._offset = would - c
             self._remaining = self.config.correct_ticks
-        self._basis = history
+        self._basis = points
         self._last_kind = kind
         if self._remaining > 0:
             self._remaining -= 1

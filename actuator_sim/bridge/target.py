@@ -385,6 +385,8 @@ class ReferenceTarget:
         if self.mode is TimingMode.LOCKSTEP:
             self._queue.append((step, x_c, flags))
         else:
+            if flags & (CommandFlag.RAMP | CommandFlag.END):
+                self.predictor.stop_extrapolating()
             self.predictor.push(step, x_c)
 
     # --- one step ------------------------------------------------------------------------------
@@ -524,6 +526,19 @@ class ReferenceTarget:
                 return
         summary.exit_reason = f'{self.max_steps} steps'
 
+    def _end_reached(self, x_c: float, status: int, ticks_since_end: int) -> bool:
+        """Real time, after the END command: whether the rig is where it says (or the target stops anyway).
+
+        The END command's position is reached once the correction onto it has run out; a target
+        ramping by itself, or held for the predictor's whole horizon past END, stops too.
+        """
+        assert self._accepted is not None
+        return (
+            x_c == self._accepted[1]
+            or bool(status & TargetStatus.INTERLOCK)
+            or ticks_since_end > self.predictor.config.horizon
+        )
+
     def _serve_realtime(self) -> None:
         summary = self.summary
         while self.predictor.newest is None:
@@ -535,6 +550,7 @@ class ReferenceTarget:
         first = self.predictor.newest
         period = 1.0 / self.rig.sample_rate
         horizon = self.predictor.config.horizon
+        ended_at = 0
         start = time.perf_counter()
         for tick in range(self.max_steps):
             deadline = start + tick * period
@@ -549,10 +565,12 @@ class ReferenceTarget:
             status = TargetStatus.CLOCK_MASTER | KIND_STATUS[kind]
             if self.predictor.correcting:
                 status |= TargetStatus.CORRECTING
-            self._apply(step, x_c, status)
-            if self._flags & CommandFlag.END:
+            applied = self._apply(step, x_c, status)
+            if self._flags & CommandFlag.END and self._end_reached(x_c, applied[2], tick - ended_at):
                 summary.exit_reason = 'end of run'
                 return
+            if not self._flags & CommandFlag.END:
+                ended_at = tick + 1
             reason = self._idle()
             if reason is not None:
                 summary.exit_reason = reason
