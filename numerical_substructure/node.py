@@ -6,8 +6,9 @@ begins when force[i] arrives; in real-time mode a pacing thread begins each step
 absolute wall-clock deadline t0 + i / sample_rate, holds the last force when force[i-1] is
 late, counts the late and missed steps, and faults on persistent lateness (the schedule is
 :class:`numerical_substructure.pacing.DeadlinePacer`). In either mode a watchdog faults the run
-when no ``force`` has come for ``watchdog.timeout`` s (before the first force: for
-``timing.start_timeout`` s after step 0 began).
+when no ``force`` has come for ``watchdog.timeout`` s (in real time at most
+``timing.late_fault_steps`` sample periods: :func:`riac_msgs_py.runtime_parameters.input_timeout`;
+before the first force: for ``timing.start_timeout`` s after step 0 began).
 On any fault (its own or a peer's) no further step is trialled or committed. Its status ``done``
 (with the number of steps) ends the run for every node.
 """
@@ -27,7 +28,7 @@ from numerical_substructure.integrators import make_integrator
 from numerical_substructure.pacing import Begin, Commit, DeadlinePacer, Fault, garbage_collection_paused
 from numerical_substructure.substructure_config import SUBSTRUCTURE_SCHEMA, SubstructureConfig
 from riac_msgs_py.cdr import JointStateEncoder, decode_joint_state, encode_clock
-from riac_msgs_py.node_support import RiacNode, check_finite, run_node
+from riac_msgs_py.node_support import RiacNode, check_finite, run_node, watchdog_period
 from riac_msgs_py.parameters import Param, Schema
 from riac_msgs_py.qos import clock_qos, loop_qos
 from riac_msgs_py.status import PACING_NODE, NodeName, StatusKey, StatusText, run_of
@@ -86,7 +87,7 @@ class SubstructureNode(RiacNode):
         self._start_timer = self.create_timer(0.02, self.start_callback)
         self._last_force: float | None = None
         self._forces_seen = False
-        self._watchdog = self.create_timer(max(0.01, self.values['watchdog.timeout'] / 4), self.watchdog_callback)
+        self._watchdog = self.create_timer(watchdog_period(self.input_timeout), self.watchdog_callback)
         self._start_deadline = time.monotonic() + self.values['timing.start_timeout']
         self.get_logger().info(
             f'{config.integrator} integrator, {self.record_steps} steps at {self.sample_rate:g} Hz, '
@@ -190,7 +191,7 @@ class SubstructureNode(RiacNode):
         if self._last_force is None or self.fault is not None or self.finished.done():
             return
         silent = time.monotonic() - self._last_force
-        allowed = self.values['watchdog.timeout' if self._forces_seen else 'timing.start_timeout']
+        allowed = self.input_timeout if self._forces_seen else self.values['timing.start_timeout']
         if silent > allowed:
             self.raise_fault(f'watchdog: no force for {silent:.2f} s after step {self.next_commit - 1}')
 

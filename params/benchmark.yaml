@@ -9,8 +9,9 @@
     seed: 1                                       # random seed of every noise source (runs repeat exactly)
     timing:
       mode: lockstep                              # lockstep (deterministic) or realtime (wall clock)
-      late_fault_steps: 256                       # CHOSEN: realtime, 0.25 s of late force is a fault; this host
-                                                  # stalls 50-150 ms now and then (DESIGN.md); on a real-time host use ~10
+      late_fault_steps: 256                       # CHOSEN: realtime, 62.5 ms of late force, or of any silent input, is a
+                                                  # fault (the reference target's horizon N_p + N_h); this host stalls
+                                                  # 50-150 ms now and then (DESIGN.md); on a real-time host use 16 (N_p)
     # The interlock keys sit in /** so that the one set of limits reaches both the simulated `actuator` node and the
     # hardware `bridge` node (each schema takes the wildcard keys it knows; other nodes ignore them).
     # Keep the stroke and force interlocks inside the actuator's own limits.* (the velocity interlock may lie above

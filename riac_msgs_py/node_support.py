@@ -35,7 +35,7 @@ from riac_msgs_py.messages import status_message, status_values
 from riac_msgs_py.parameters import Schema
 from riac_msgs_py.qos import loop_qos, status_qos
 from riac_msgs_py.ros_parameters import declare_schema, params_files_from_args, ros_arguments
-from riac_msgs_py.runtime_parameters import TimingMode, with_runtime
+from riac_msgs_py.runtime_parameters import TimingMode, input_timeout, with_runtime
 from riac_msgs_py.status import (
     PACING_NODE,
     NodeName,
@@ -91,6 +91,8 @@ class RiacNode(Node):
         self.values: dict[str, Any] = declare_schema(self, with_runtime(schema), args)
         self.sample_rate: float = self.values['sample_rate']
         self.realtime = TimingMode(self.values['timing.mode']) is TimingMode.REALTIME
+        #: Seconds an input may be silent mid-run (``watchdog.timeout``; in real time in sample periods).
+        self.input_timeout = input_timeout(self.values)
         self.status_period: int = self.values['status_period']
         self.steps_done = 0
         self.run_length: int | None = None
@@ -287,7 +289,8 @@ class SteppedNode(RiacNode):
     subscribed serialized (``raw=True``) and read by :func:`riac_msgs_py.cdr.decode_joint_state`;
     they are joined by :class:`StepInputs`; a non-finite or unreadable input is a fault; a watchdog
     faults the node when any of its input topics has been silent for ``watchdog.timeout`` seconds
-    (see :meth:`watchdog_callback`) before the run is complete, naming the silent input; a second
+    (in real time at most ``timing.late_fault_steps`` sample periods; see :meth:`watchdog_callback`)
+    before the run is complete, naming the silent input; a second
     publisher on an input topic is a fault (:meth:`check_single_publishers`).
     """
 
@@ -322,7 +325,7 @@ class SteppedNode(RiacNode):
             )
         self._first_step_at: float | None = None
         self._publishers_checked = False
-        self._watchdog = self.create_timer(max(0.01, self.values['watchdog.timeout'] / 4), self.watchdog_callback)
+        self._watchdog = self.create_timer(watchdog_period(self.input_timeout), self.watchdog_callback)
 
     def _input_callback(self, topic: Topic, extract: Extractor, is_trigger: bool) -> Callable[[bytes], None]:
         name = topic.value
@@ -414,7 +417,7 @@ class SteppedNode(RiacNode):
             return
         name, arrived = min(((n, started if t is None else t) for n, t in self._last_arrival.items()), key=_second)
         silent = now - arrived
-        if silent > self.values['watchdog.timeout']:
+        if silent > self.input_timeout:
             self.raise_fault(f'watchdog: no {name} for {silent:.2f} s after step {self.steps_done - 1}')
 
     def counters(self) -> dict[str, object]:
@@ -439,6 +442,11 @@ class AppliedPublisher:
         velocity = (v_c, (x_m - self._x_m) * self.sample_rate)
         self._x_m = x_m
         self.publisher.publish(self.encoder.encode(step, (x_c, x_m), velocity, (f_e, f_e)))
+
+
+def watchdog_period(timeout: float) -> float:
+    """The period of a watchdog timer for an input ``timeout`` s: a quarter of it, at least 10 ms."""
+    return max(0.01, timeout / 4)
 
 
 def _params_file_args(params_files: Sequence[str]) -> list[str]:

@@ -8,8 +8,10 @@ combined schema, so a file that a node accepts, the engine accepts.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import Any
 
 from riac_msgs_py.config import Config, setting
 from riac_msgs_py.parameters import Param, Schema
@@ -39,14 +41,34 @@ class TimingModeSetting(Config):
         return self.timing_mode is TimingMode.REALTIME
 
 
+#: The default of ``timing.late_fault_steps``: the reference target's prediction horizon N_p
+#: (:class:`actuator_sim.bridge.predictor.PredictorConfig`). A host late for more steps in a row has the
+#: target holding its command instead of predicting it: the test is no longer the one planned.
+LATE_FAULT_STEPS = 16
+
+
+def input_timeout(values: Mapping[str, Any]) -> float:
+    """Seconds an input may be silent mid-run before a node's watchdog faults, from its parameter values.
+
+    Lockstep: ``watchdog.timeout`` (a stalled peer; the steps do not follow the wall clock). Real time:
+    at most ``timing.late_fault_steps`` sample periods too, so that the watchdog scales with the sample
+    rate and a stalled peer faults within the lateness the run allows (1024 Hz, 16 steps: 15.6 ms).
+    """
+    timeout = float(values['watchdog.timeout'])
+    if TimingMode(values['timing.mode']) is TimingMode.REALTIME:
+        return min(timeout, values['timing.late_fault_steps'] / values['sample_rate'])
+    return timeout
+
+
 @dataclass(frozen=True)
 class RuntimeConfig(TimingModeSetting):
     """The runtime settings of a node."""
 
     late_fault_steps: int = setting(
         'timing.late_fault_steps',
-        50,
-        'realtime: this many consecutive late steps are a fault (persistent lateness)',
+        LATE_FAULT_STEPS,
+        'realtime: this many consecutive late steps are a fault (persistent lateness), and an input silent for '
+        'this many sample periods (see input_timeout)',
         low=1,
     )
     start_timeout: float = setting(
@@ -55,7 +77,8 @@ class RuntimeConfig(TimingModeSetting):
     watchdog_timeout: float = setting(
         'watchdog.timeout',
         5.0,
-        'seconds without an expected input before the node declares a fault (lockstep: a stalled peer)',
+        'seconds without an expected input before the node declares a fault (lockstep: a stalled peer; '
+        'realtime: at most timing.late_fault_steps sample periods, see input_timeout)',
         low=0.001,
     )
     status_period: int = setting('status_period', 1024, 'steps between two status messages', low=1)

@@ -326,7 +326,9 @@ def test_realtime_run_with_the_target_as_clock_master(tmp_path: Path) -> None:
     try:
         assert process.stdout is not None
         _host, port = parse_address(process.stdout.readline().split('listening on ')[1].split()[0])
-        params = write_params(tmp_path, port, {'timing': {'mode': 'realtime'}}, bridge__link_timeout=2.0)
+        # 256 late steps, as the bundled files allow on this VM (its stalls reach 150 ms)
+        timing = {'mode': 'realtime', 'late_fault_steps': 256}
+        params = write_params(tmp_path, port, {'timing': timing}, bridge__link_timeout=2.0)
         bridge = BridgeNode([params])
         assert bridge.realtime
         driver = Driver(sine(300))
@@ -383,7 +385,8 @@ def test_realtime_host_stall_past_the_horizon_is_the_targets_safe_fault(tmp_path
     """The controller stops at step 200: the target predicts, holds, faults at its horizon and ramps."""
     target = ThreadTarget(mode='realtime', predictor=PredictorConfig(predict_ticks=16, hold_ticks=48))
     try:
-        shared = {'timing': {'mode': 'realtime'}, 'watchdog': {'timeout': 30.0}}
+        # the host's own watchdog out of reach (in real time it waits timing.late_fault_steps periods)
+        shared = {'timing': {'mode': 'realtime', 'late_fault_steps': 1 << 20}, 'watchdog': {'timeout': 30.0}}
         bridge = BridgeNode([write_params(tmp_path, target.port, shared, bridge__link_timeout=2.0)])
         driver = Driver(np.linspace(0.0, 0.003, 400).tolist(), stall_after=200)
         result = run(bridge, driver)
@@ -393,6 +396,29 @@ def test_realtime_host_stall_past_the_horizon_is_the_targets_safe_fault(tmp_path
         applied = target.applied()
         ramp = applied[np.argmax(applied) :]
         assert np.max(np.abs(np.diff(ramp))) * FS <= 0.01 * (1 + 1e-9)  # the target's own safe rate
+        assert ramp[-1] == 0.0
+    finally:
+        target.close()
+
+
+def test_realtime_host_stall_within_the_targets_horizon_is_named_by_the_hosts_watchdog(tmp_path: Path) -> None:
+    """The controller stops at step 200: the bridge's watchdog (64 sample periods) faults before the target's
+    horizon (256 ticks), names the silent command, and ramps the rig down itself."""
+    target = ThreadTarget(mode='realtime', predictor=PredictorConfig(predict_ticks=16, hold_ticks=240))
+    try:
+        shared = {'timing': {'mode': 'realtime', 'late_fault_steps': 64}}
+        bridge = BridgeNode([write_params(tmp_path, target.port, shared, bridge__link_timeout=2.0)])
+        assert bridge.input_timeout == 64 / FS
+        driver = Driver(np.linspace(0.0, 0.003, 400).tolist(), stall_after=200)
+        result = run(bridge, driver)
+        silent = re.match(r'watchdog: no command for (\d+\.\d+) s after step 199', result)
+        assert silent is not None, result
+        assert float(silent[1]) >= round(64 / FS, 2)
+        target.thread.join(timeout=10.0)
+        assert not target.target.interlock.tripped, target.target.interlock.fault_cause()
+        applied = target.applied()
+        ramp = applied[np.argmax(applied) :]
+        assert np.max(np.abs(np.diff(ramp))) * FS <= SAFE_RATE * (1 + 1e-9)
         assert ramp[-1] == 0.0
     finally:
         target.close()
