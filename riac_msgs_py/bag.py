@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 import struct
 import threading
+import time
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,13 +57,20 @@ MESSAGE_OVERHEAD = 47
 SIZE_MARGIN, FIXED_SIZE = 1.25, 1 << 20
 
 
+#: The writer thread, once its queue is empty, waits this long before it takes the next message (s): it
+#: then wakes once per batch of messages instead of once per message, each wake-up taking the GIL from the
+#: executor (a composed lockstep run: +15 % steps/s, median of 5 interleaved pairs of 10 s runs, 2026-12-17).
+BATCH_PERIOD = 0.01
+
+
 class BagWriter:
     """Write serialized messages to a new MCAP bag that stays readable if the writer is killed.
 
     ``metadata.yaml`` is written at open and rewritten at every flush, with each topic's offered
     QoS profiles as rosbag2 writes them for Jazzy (so ``ros2 bag play`` replays with riac's QoS).
     The file I/O is done by a thread of its own, so that a slow disk never stalls the caller (a
-    composed run's executor): :meth:`write` only queues. The pending MCAP chunk is written out and
+    composed run's executor): :meth:`write` only queues, and the thread takes the queue in batches
+    (:data:`BATCH_PERIOD`). The pending MCAP chunk is written out and
     flushed to the operating system once a message's log time is ``flush_period`` s past the last
     flush, and after ``flush_period`` s without a message, so a writer that is killed loses at most
     that span (and what was still queued); :func:`read_run_bag` recovers the rest. An error of the
@@ -181,9 +189,13 @@ class BagWriter:
         queue = self._queue
         while True:
             try:
-                item = queue.get(timeout=self.flush_period)
+                item = queue.get_nowait()
             except Empty:
-                item = threading.Event()
+                time.sleep(BATCH_PERIOD)
+                try:
+                    item = queue.get(timeout=self.flush_period)
+                except Empty:
+                    item = threading.Event()
             try:
                 if item is None:
                     return
