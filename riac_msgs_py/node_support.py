@@ -135,7 +135,9 @@ class RiacNode(Node):
             StatusKey.STEPS: self.steps_done,
             StatusKey.ENDED: flag_text(self.ended),
         }
-        values.update(self.latency.percentiles_us())
+        # the whole run's once it has ended (or faulted), else the last status period's
+        window = None if self.ended or self.fault is not None else self.status_period
+        values.update(self.latency.percentiles_us(window))
         return values
 
     def publish_status(self, level: str, text: str) -> None:

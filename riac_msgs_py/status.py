@@ -94,7 +94,8 @@ class StatusKey(StrEnum):
     INTERLOCK_RAMP_STEPS = 'interlock.ramp_steps'
     #: The bridge: the target's status bits.
     TARGET_STATUS = 'target.status'
-    #: Step latency percentiles, microseconds (the pacing node's: the whole loop's).
+    #: Step latency percentiles, microseconds (the pacing node's: the whole loop's): of the last status
+    #: period's steps while running, of the whole run in the final status.
     P50_US = 'p50_us'
     P90_US = 'p90_us'
     P99_US = 'p99_us'

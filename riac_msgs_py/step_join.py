@@ -36,8 +36,14 @@ class LatencyStats:
         self._samples[self._count % len(self._samples)] = seconds
         self._count += 1
 
-    def percentiles_us(self) -> dict[str, float]:
+    def percentiles_us(self, last: int | None = None) -> dict[str, float]:
         """p50, p90, p99 and max of the kept latencies, in microseconds (NaN without samples).
+
+        Parameters
+        ----------
+        last : int, optional
+            Only the newest ``last`` latencies (a status period's: sorting them all, up to the
+            capacity, every period would stall the node's executor for milliseconds).
 
         Notes
         -----
@@ -45,10 +51,12 @@ class LatencyStats:
         ``int(q (n - 1) + 0.5)`` (``numpy.percentile(..., method='nearest')`` except at exact
         halves, which this rounds up).
         """
-        n = min(self._count, len(self._samples))
+        capacity = len(self._samples)
+        n = min(self._count, capacity, capacity if last is None else last)
         if n == 0:
             return {key.value: math.nan for key in LATENCY_KEYS}
-        ordered = sorted(self._samples[:n])
+        end = self._count % capacity  # the next write's index: the newest n end there (wrapping round)
+        ordered = sorted(self._samples[max(0, end - n) : end] + self._samples[capacity - max(0, n - end) : capacity])
 
         def at(q: float) -> float:
             return 1e6 * ordered[min(n - 1, int(q * (n - 1) + 0.5))]

@@ -178,6 +178,18 @@ def test_ring_buffer_keeps_the_newest_samples() -> None:
     assert stats.percentiles_us() == pytest.approx(nearest_rank_us(samples[-capacity:]), rel=1e-15)
 
 
+@pytest.mark.parametrize('count', [11, 65, 67, 131, 4 * 65 + 7])
+@pytest.mark.parametrize('last', [1, 11, 33, 65])
+def test_percentiles_of_the_newest_samples(count: int, last: int) -> None:
+    # a status period's window, whether or not the ring buffer (65) has wrapped round; odd windows, so that
+    # q (n - 1) is never an exact half and numpy's rounding convention does not enter
+    samples = latencies(count)
+    stats = LatencyStats(65)
+    for seconds in samples:
+        stats.add(float(seconds))
+    assert stats.percentiles_us(last) == pytest.approx(nearest_rank_us(samples[-min(last, count) :]), rel=1e-15)
+
+
 def test_percentiles_of_few_samples() -> None:
     stats = LatencyStats()
     assert all(math.isnan(value) for value in stats.percentiles_us().values())
