@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 import socket
 import subprocess
 import sys
@@ -35,12 +34,13 @@ def _free_port() -> int:
 @pytest.fixture(scope='module')
 def scheduler() -> Iterator[str]:
     """``dask scheduler`` and two ``dask worker`` processes on loopback, started as separate processes."""
-    dask = shutil.which('dask') or str(Path(sys.executable).parent / 'dask')
+    # this interpreter's dask (a `dask` on PATH may be another venv's Python: the CI runs 3.11 and 3.12)
+    dask = [sys.executable, '-m', 'dask']
     port = _free_port()
     address = f'tcp://127.0.0.1:{port}'
     processes = [
         subprocess.Popen(
-            [dask, 'scheduler', '--host', '127.0.0.1', '--port', str(port), '--no-dashboard'],
+            [*dask, 'scheduler', '--host', '127.0.0.1', '--port', str(port), '--no-dashboard'],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
@@ -49,7 +49,7 @@ def scheduler() -> Iterator[str]:
     for _ in range(2):
         processes.append(
             subprocess.Popen(
-                [dask, 'worker', address, '--nthreads', '1', '--no-dashboard', '--host', '127.0.0.1'],
+                [*dask, 'worker', address, '--nthreads', '1', '--no-dashboard', '--host', '127.0.0.1'],
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
             )
