@@ -526,7 +526,7 @@ class ReferenceTarget:
                 return
         summary.exit_reason = f'{self.max_steps} steps'
 
-    def _end_reached(self, x_c: float, status: int, ticks_since_end: int) -> bool:
+    def _end_reached(self, x_c: float, ticks_past_end: int) -> bool:
         """Real time, after the END command: whether the rig is where it says (or the target stops anyway).
 
         The END command's position is reached once the correction onto it has run out; a target
@@ -535,8 +535,8 @@ class ReferenceTarget:
         assert self._accepted is not None
         return (
             x_c == self._accepted[1]
-            or bool(status & TargetStatus.INTERLOCK)
-            or ticks_since_end > self.predictor.config.horizon
+            or self.interlock.tripped is not None
+            or ticks_past_end > self.predictor.config.horizon
         )
 
     def _serve_realtime(self) -> None:
@@ -550,7 +550,7 @@ class ReferenceTarget:
         first = self.predictor.newest
         period = 1.0 / self.rig.sample_rate
         horizon = self.predictor.config.horizon
-        ended_at = 0
+        past_end = 0  # ticks since the first one after the END command came
         start = time.perf_counter()
         for tick in range(self.max_steps):
             deadline = start + tick * period
@@ -565,12 +565,14 @@ class ReferenceTarget:
             status = TargetStatus.CLOCK_MASTER | KIND_STATUS[kind]
             if self.predictor.correcting:
                 status |= TargetStatus.CORRECTING
-            applied = self._apply(step, x_c, status)
-            if self._flags & CommandFlag.END and self._end_reached(x_c, applied[2], tick - ended_at):
-                summary.exit_reason = 'end of run'
-                return
-            if not self._flags & CommandFlag.END:
-                ended_at = tick + 1
+            self._apply(step, x_c, status)
+            if self._flags & CommandFlag.END:
+                if self._end_reached(x_c, past_end):
+                    summary.exit_reason = 'end of run'
+                    return
+                past_end += 1
+            else:
+                past_end = 0
             reason = self._idle()
             if reason is not None:
                 summary.exit_reason = reason

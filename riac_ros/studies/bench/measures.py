@@ -472,10 +472,9 @@ def bridge_realtime_run(parameter_set: ParameterSet, workdir: Path, *, processes
         If the run stepped too little for J1.
     """
     result = ros_run(in_real_time(parameter_set), workdir, processes=processes, actuator=ActuatorKind.BRIDGE)
+    fault = result.summary()['fault']
     if result.history.steps < 3:
-        raise RiacError(
-            f'real-time bridge run in {workdir} stepped {result.history.steps} steps: {result.summary()["fault"]}'
-        )
+        raise RiacError(f'real-time bridge run in {workdir} stepped {result.history.steps} steps: {fault}')
     bridge = result.status.get(NodeName.BRIDGE.value, {})
     ticks = {kind: float(bridge.get(f'target.{kind}', 'nan')) for kind in TICK_KINDS}
     total = sum(ticks.values())
@@ -484,7 +483,7 @@ def bridge_realtime_run(parameter_set: ParameterSet, workdir: Path, *, processes
         **{f'{kind}_fraction': count / total for kind, count in ticks.items()},
         **{key.value: float(pacing.get(key, 'nan')) for key in LATENCY_KEYS},
         'J1': float(paper_indices(result.history.x_d, result.history.x_m)['J1']),
-        'faulted': 1.0 if result.summary()['fault'] else 0.0,
+        'faulted': 1.0 if fault else 0.0,
     }
 
 
