@@ -59,7 +59,8 @@ SIZE_MARGIN, FIXED_SIZE = 1.25, 1 << 20
 
 #: The writer thread, once its queue is empty, waits this long before it takes the next message (s): it
 #: then wakes once per batch of messages instead of once per message, each wake-up taking the GIL from the
-#: executor (a composed lockstep run: +15 % steps/s, median of 5 interleaved pairs of 10 s runs, 2026-12-17).
+#: executor. Measured 2026-12-17 with 5 interleaved pairs of ``riac run --duration 10`` before and after
+#: (the loop rate from the bag's log times, as ``riac bench`` takes it): +15 % steps/s, median of the pairs.
 BATCH_PERIOD = 0.01
 
 
