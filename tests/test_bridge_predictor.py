@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 
 import numpy as np
 import pytest
@@ -93,7 +94,7 @@ def test_a_late_safe_stop_ramp_is_held_never_run_past_its_safe_position() -> Non
         outputs = []
         for step in range(5):
             if stop and step == 1:
-                predictor.stop_extrapolating()
+                predictor.stop_extrapolating(math.inf)
             predictor.push(step, 0.004 - 0.001 * step)
             outputs += [predictor.tick(2 * step + k)[0] for k in (0, 1)]  # the host at half the target's rate
         outputs += [predictor.tick(10 + k)[0] for k in range(5)]  # the END command (0.0) came last
@@ -104,3 +105,47 @@ def test_a_late_safe_stop_ramp_is_held_never_run_past_its_safe_position() -> Non
     assert min(held) == 0.0
     assert held[-1] == 0.0
     assert all(b <= a for a, b in itertools.pairwise(held))  # monotone onto the safe position
+
+
+def test_a_safe_stop_ramp_closes_the_predictions_gap_no_faster_than_the_ramp_moves() -> None:
+    # The host stalls after x = 0.001 s (steps 0-3); the target predicts on to 0.007 at tick 7. The
+    # host then ramps from its own last command, 0.003, down 0.0005 a step to 0, one packet a tick.
+    # A blend over 8 ticks would add 0.0045 / 8 a tick to the ramp's 0.0005; the slew moves at most
+    # the settle step (0.0002) on the first ramp tick, then the ramp's own step (0.0005), so it
+    # ends at 0, 0.0045 m late: 0.007 - 0.0002 - 13.6 * 0.0005 = 0 on the 15th tick.
+    predictor = CommandPredictor(PredictorConfig(order=1, predict_ticks=16, hold_ticks=16, correct_ticks=8))
+    for step in range(4):
+        predictor.push(step, 0.001 * step)
+        predictor.tick(step)
+    stalled = [predictor.tick(step)[0] for step in range(4, 8)]
+    assert stalled == pytest.approx([0.004, 0.005, 0.006, 0.007])
+    predictor.stop_extrapolating(0.0002)
+    outputs = [stalled[-1]]
+    for k, step in enumerate(range(4, 40)):
+        if step <= 9:
+            predictor.push(step, 0.003 - 0.0005 * (step - 3))
+        outputs.append(predictor.tick(8 + k)[0])
+    moves = np.diff(outputs)
+    assert np.max(np.abs(moves)) <= 0.0005 * (1 + 1e-9)
+    assert np.all(moves <= 0.0)
+    assert outputs[-1] == 0.0
+    assert np.argmax(np.array(outputs) == 0.0) == 15
+    assert not predictor.correcting
+
+
+def test_a_slow_safe_stop_ramp_is_closed_at_the_targets_settle_step() -> None:
+    # The host's ramp moves 0.00001 a step, slower than the target's settle step of 0.0001: the
+    # prediction's 0.001 gap closes at the settle step, and the output then follows the ramp.
+    predictor = CommandPredictor(PredictorConfig(order=0, predict_ticks=4, hold_ticks=64))
+    predictor.push(0, 0.002)
+    predictor.tick(0)
+    predictor.stop_extrapolating(0.0001)
+    outputs = [0.002]
+    for step in range(1, 40):
+        predictor.push(step, 0.001 - 0.00001 * step)
+        outputs.append(predictor.tick(step)[0])
+    moves = -np.diff(outputs)
+    assert np.max(moves) == pytest.approx(0.0001)
+    gap_closed = int(np.argmax(np.isclose(outputs, 0.001 - 0.00001 * np.arange(40))))
+    assert 9 <= gap_closed <= 12  # (0.002 - 0.001) / (0.0001 - 0.00001) ticks, to the tick
+    assert outputs[gap_closed:] == pytest.approx((0.001 - 0.00001 * np.arange(40))[gap_closed:])

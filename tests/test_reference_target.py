@@ -459,8 +459,8 @@ def test_lost_datagrams_are_tolerated_and_counted(mode: str) -> None:
             assert link.exchange(step, float(value)), link.failure
             if mode == 'lockstep':  # resent commands are answered again, never stepped twice
                 assert (link.measurement.x_m, link.measurement.f_e) == rig_reference.step(float(value))
-        for extra in range(3):  # the relay may drop the end too
-            link.end(600 + extra, 0.0)
+        for extra in range(3):  # the relay may drop the end too; at the last command, so nothing moves after it
+            link.end(600 + extra, float(x_c[-1]))
         thread.join(timeout=10.0)
     finally:
         relay.close()

@@ -29,7 +29,12 @@ ignored.
 A host's safe-stop ramp is never extrapolated (:meth:`CommandPredictor.stop_extrapolating`, called
 for the first command flagged RAMP or END): from then on the polynomial is of degree 0 through the
 newest command, so a ramp packet that comes late is held, never run past (an extrapolated ramp
-overshoots its safe position); the horizons and the correction stay as they are.
+overshoots its safe position); the horizons stay as they are. Nor is the ramp blended onto: the
+host ramps from its last command, while the target stands where its prediction took it, and a
+blend of that gap over ``correct_ticks`` would add its speed to the ramp's. Instead each output
+slews onto the command by at most the larger of the ramp's own speed (the change per step between
+its newest two commands) and ``settle_step``, the target's own safe-stop rate / fs (the only bound
+until two ramp commands came): the gap adds no speed to the host's ramp, and closes as it ends.
 
 References
 ----------
@@ -124,12 +129,15 @@ class CommandPredictor:
     counts : dict of TickKind to int
         Ticks of each kind so far.
     correcting : bool
-        The last tick was inside a correction blend.
+        The last tick was inside a correction blend (or, on a safe-stop ramp, short of the command).
+    extrapolating : bool
+        False from :meth:`stop_extrapolating` on.
     """
 
     def __init__(self, config: PredictorConfig) -> None:
         self.config = config
         self._history: deque[tuple[int, float]] = deque(maxlen=config.order + 1)
+        self._previous: tuple[int, float] | None = None  # the ramp's command before the newest
         self._basis: tuple[tuple[int, float], ...] = ()
         self._last_kind = TickKind.FRESH
         self._offset = 0.0
@@ -138,10 +146,19 @@ class CommandPredictor:
         self.counts = dict.fromkeys(TickKind, 0)
         self.correcting = False
         self.extrapolating = True
+        self._settle_step = math.inf
+        self._ramp_newest: tuple[int, float] | None = None
 
-    def stop_extrapolating(self) -> None:
-        """From now on predict by holding the newest command (degree 0): a host's safe-stop ramp is applied as sent."""
+    def stop_extrapolating(self, settle_step: float) -> None:
+        """From now on hold the newest command (degree 0) and slew onto it (see the module docstring).
+
+        ``settle_step`` (m, > 0) is the target's own safe-stop rate / fs: the least each tick may
+        move toward the host's ramp when the ramp itself moves slower.
+        """
+        if not settle_step > 0.0:
+            raise ValueError(f'settle_step: {settle_step!r} is not a distance > 0 m')
         self.extrapolating = False
+        self._settle_step = settle_step
 
     @property
     def newest(self) -> int | None:
@@ -153,6 +170,9 @@ class CommandPredictor:
         newest = self.newest
         if newest is not None and step <= newest:
             return False
+        if not self.extrapolating:
+            self._previous = self._ramp_newest
+            self._ramp_newest = (step, x_c)
         self._history.append((step, x_c))
         return True
 
@@ -180,7 +200,9 @@ class CommandPredictor:
         """
         if not self._history:
             raise RuntimeError('no command accepted yet')
-        points = tuple(self._history) if self.extrapolating else (self._history[-1],)
+        if not self.extrapolating:
+            return self._slew(step)
+        points = tuple(self._history)
         c, kind = self._trajectory(points, step)
         if points != self._basis and self._last_kind in (TickKind.PREDICTED, TickKind.HELD):
             would, _ = self._trajectory(self._basis, step)
@@ -198,6 +220,25 @@ class CommandPredictor:
         if last is not None and (kind is not TickKind.FRESH or self.correcting):
             bound = self.config.max_step
             c = min(max(c, last - bound), last + bound)
+        return self._emit(c, kind)
+
+    def _slew(self, step: int) -> tuple[float, TickKind]:
+        """A safe-stop ramp's tick: its command (or the newest, held), slewed onto (module docstring)."""
+        newest = self._history[-1]
+        fresh = [x_i for s_i, x_i in self._history if s_i == step]
+        aim, kind = (fresh[0], TickKind.FRESH) if fresh else self._trajectory((newest,), step)
+        bound = self._settle_step
+        if self._previous is not None:
+            (s_0, x_0), (s_1, x_1) = self._previous, newest
+            bound = max(bound, abs(x_1 - x_0) / (s_1 - s_0))
+        bound = min(bound, self.config.max_step)
+        last = self._output
+        c = aim if last is None else min(max(aim, last - bound), last + bound)
+        self._basis, self._last_kind, self._remaining = (newest,), kind, 0
+        self.correcting = c != aim
+        return self._emit(c, kind)
+
+    def _emit(self, c: float, kind: TickKind) -> tuple[float, TickKind]:
         self._output = c
         self.counts[kind] += 1
         return c, kind

@@ -386,7 +386,7 @@ class ReferenceTarget:
             self._queue.append((step, x_c, flags))
         else:
             if flags & (CommandFlag.RAMP | CommandFlag.END):
-                self.predictor.stop_extrapolating()
+                self.predictor.stop_extrapolating(self.interlock.config.safe_rate / self.rig.sample_rate)
             self.predictor.push(step, x_c)
 
     # --- one step ------------------------------------------------------------------------------
