@@ -160,6 +160,19 @@ def braking_speed(distance: float, dv: float, dt: float) -> float:
     return n * dv + (span - dv * n * (n + 1) / 2.0) / (n + 1)
 
 
+def free_distance(v_bound: float, dv: float, dt: float) -> float:
+    """A distance (m) from which :func:`braking_speed` exceeds ``v_bound`` (m/s): the stroke's braking cannot bind.
+
+    Notes
+    -----
+    With ``D = distance / dt = dv N (N + 1) / 2`` for a real N, braking_speed's n is floor(N) > N - 1
+    and its speed is at least n dv. N = v_bound / dv + 2 gives n dv > v_bound + dv, a margin of a
+    whole dv over the rounding of the square root and of the remainder.
+    """
+    n = v_bound / dv + 2.0
+    return dt * dv * n * (n + 1.0) / 2.0
+
+
 class Interlock:
     """Streaming command filter with the safe-stop ramp; see the module docstring.
 
@@ -251,8 +264,11 @@ class Interlock:
         nothing here changes ``v``.
         """
         stroke, dt, dv = self.config.stroke, self._dt, self._dv
-        up = braking_speed(stroke - x_prev, dv, dt)
-        down = braking_speed(stroke + x_prev, dv, dt)
+        if stroke - abs(x_prev) >= free_distance(v_bound, dv, dt):
+            up = down = v_bound  # both braking speeds exceed v_bound: the same outcome, without them
+        else:
+            up = braking_speed(stroke - x_prev, dv, dt)
+            down = braking_speed(stroke + x_prev, dv, dt)
         if exact is not None and -down <= v <= up and -v_bound <= v <= v_bound and -stroke <= exact <= stroke:
             self.v_c = v
             self.x_c = exact

@@ -16,6 +16,7 @@ from actuator_sim.interlocks import (
     InterlockConfig,
     Trip,
     braking_speed,
+    free_distance,
 )
 from riac_msgs_py.errors import ParameterError
 from riac_msgs_py.parameters import Sourced
@@ -267,3 +268,32 @@ def test_braking_speed_closed_form(distance: float) -> None:
         covered += v * dt
         v -= dv
     assert covered == pytest.approx(distance, rel=1e-9, abs=1e-15)
+
+
+@pytest.mark.parametrize('acceleration', [0.5, 20.0, 200.0, 1.0e6])
+@pytest.mark.parametrize('v_bound', [1e-4, 0.01, 0.15, 3.0])
+def test_braking_speed_exceeds_the_bound_from_the_free_distance_on(v_bound: float, acceleration: float) -> None:
+    dv, dt = acceleration / FS, 1.0 / FS
+    free = free_distance(v_bound, dv, dt)
+    for distance in free * np.array([1.0, 1.0 + 1e-12, 1.5, 10.0, 1e3]):
+        assert braking_speed(float(distance), dv, dt) > v_bound
+
+
+@pytest.mark.parametrize('changes', [{}, {'acceleration__limit': 2.0}, {'stroke__limit': 0.004}])
+def test_the_free_distance_shortcut_changes_no_command(changes: dict[str, float], monkeypatch: Any) -> None:
+    # Random commands over the whole stroke, with clamps and a ramp: bit for bit the same as always braking.
+    rng = np.random.default_rng(7)
+    stroke = make(**changes).config.stroke
+    commands = np.cumsum(rng.normal(0.0, 0.2 * stroke, 3000)).clip(-1.3 * stroke, 1.3 * stroke)
+
+    def outputs() -> list[float]:
+        interlock = make(
+            **{**changes, 'stroke__action': 'clamp', 'velocity__action': 'clamp', 'acceleration__action': 'clamp'}
+        )
+        out = [interlock.filter(float(x)) for x in commands]
+        interlock.trip('test')
+        return out + [interlock.ramp_step() for _ in range(2000)]
+
+    fast = outputs()
+    monkeypatch.setattr('actuator_sim.interlocks.free_distance', lambda *_: math.inf)
+    assert outputs() == fast
