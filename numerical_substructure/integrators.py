@@ -228,8 +228,6 @@ class Integrator:
         self._advance_now = self.maps.advance_first
         self._parts = tuple(self.maps.committed[k * n : (k + 1) * n] for k in range(3))
         self._parts_first = tuple(self.maps.committed_first[k * n : (k + 1) * n] for k in range(3))
-        self._a_d_row = frame.damper_direction @ self._parts[2]
-        self._a_d_first = frame.damper_direction @ self._parts_first[2]
         self.reset()
 
     def reset(self, x0: ArrayLike | None = None, v0: ArrayLike | None = None) -> None:
@@ -286,14 +284,6 @@ class Integrator:
     def a(self) -> NDArray[np.float64]:
         """Floor accelerations relative to the ground (m/s^2) of the last committed step (zeros before any)."""
         return self._committed(2)
-
-    @property
-    def a_d(self) -> float:
-        """Acceleration of the specimen DOF (m/s^2) of the last committed step (before commit: step i-1's)."""
-        if self.steps == 0:
-            return 0.0
-        row = self._a_d_first if self.steps == 1 else self._a_d_row
-        return float(row @ self._spare)
 
     def response(
         self, a_g: ArrayLike, f_e: ArrayLike, x0: ArrayLike | None = None, v0: ArrayLike | None = None

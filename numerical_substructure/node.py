@@ -32,7 +32,7 @@ from riac_msgs_py.node_support import RiacNode, check_finite, run_node, watchdog
 from riac_msgs_py.parameters import Param, Schema
 from riac_msgs_py.qos import clock_qos, loop_qos
 from riac_msgs_py.status import PACING_NODE, NodeName, StatusKey, StatusText, run_of
-from riac_msgs_py.topics import JOINT_NAMES, Topic, floor_names
+from riac_msgs_py.topics import JOINT_NAMES, Topic, carries_effort, floor_names
 
 #: Node parameters beside the substructure's core schema.
 PACING_PARAMS = (
@@ -69,9 +69,13 @@ class SubstructureNode(RiacNode):
         self.acceleration = config.ground_motion().acceleration
         self.record_steps = int(self.acceleration.shape[0])
         self.run_length = self.record_steps
-        self.desired = JointStateEncoder(JOINT_NAMES[Topic.DESIRED], self.sample_rate)
+        self.desired = JointStateEncoder(
+            JOINT_NAMES[Topic.DESIRED], self.sample_rate, effort=carries_effort(Topic.DESIRED)
+        )
         self.desired_publisher = self.create_publisher(JointState, Topic.DESIRED.value, loop_qos())
         self.response = JointStateEncoder(floor_names(config.dofs), self.sample_rate)
+        frame = self.integrator.frame
+        self._mass, self._ground_inertia = frame.M, frame.M @ frame.influence
         self.response_publisher = self.create_publisher(JointState, Topic.RESPONSE.value, loop_qos())
         self.publish_clock: bool = self.values['clock.publish']
         self.clock_publisher = self.create_publisher(Clock, Topic.CLOCK.value, clock_qos())
@@ -141,18 +145,21 @@ class SubstructureNode(RiacNode):
         if not check_finite(self, 'desired', step, x_d):
             return
         self.published_at[step] = time.perf_counter()
-        self.desired_publisher.publish(
-            self.desired.encode(step, (x_d,), (self.integrator.v_d,), (self.integrator.a_d,))
-        )
+        self.desired_publisher.publish(self.desired.encode(step, (x_d,), (self.integrator.v_d,)))
         if self.publish_clock:
             self.clock_publisher.publish(encode_clock(step, self.sample_rate))
 
     def commit_step(self, step: int, f_e: float) -> None:
-        """Accept step ``step`` with its measured force; publish the committed floor response."""
+        """Accept step ``step`` with its measured force; publish the committed floor response.
+
+        Its effort is the net force on each floor, M (a + iota a_g) (N): the floors' absolute
+        accelerations times their masses, which by the equation of motion is -(C v + K x + gamma f_e).
+        """
         integrator = self.integrator
         integrator.commit(f_e)
+        net_force = self._mass @ integrator.a + self._ground_inertia * float(self.acceleration[step])
         self.response_publisher.publish(
-            self.response.encode(step, integrator.x.tolist(), integrator.v.tolist(), integrator.a.tolist())
+            self.response.encode(step, integrator.x.tolist(), integrator.v.tolist(), net_force.tolist())
         )
         self.next_commit = step + 1
         self.step_finished()

@@ -27,7 +27,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from riac_msgs_py.cdr import JointStateEncoder, decode_joint_state
 from riac_msgs_py.mcap_stream import StreamedMessage, stream_messages
-from riac_msgs_py.topics import JOINT_NAMES, RECORDED_TOPICS, Topic, floor_names
+from riac_msgs_py.topics import JOINT_NAMES, RECORDED_TOPICS, Topic, carries_effort, floor_names
 
 #: The message definitions of ROS 2 Jazzy, for writing and reading bags.
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -471,7 +471,7 @@ def estimated_bag_size(steps: int, sample_rate: float, floors: int = 3) -> int:
     per_step = 0
     for topic in RECORDED_TOPICS:
         names = floor_names(floors) if topic is Topic.RESPONSE else JOINT_NAMES[topic]
-        message = JointStateEncoder(names, sample_rate).encode(last, (0.0,) * len(names))
+        message = JointStateEncoder(names, sample_rate, effort=carries_effort(topic)).encode(last, (0.0,) * len(names))
         per_step += len(message) + MESSAGE_OVERHEAD
     return int(steps * per_step * SIZE_MARGIN) + FIXED_SIZE
 

@@ -61,11 +61,15 @@ class JointStateEncoder:
         The joint names of every message (``riac_msgs_py.topics.JOINT_NAMES``).
     sample_rate : float
         Step rate, Hz (the stamp of step i is i / sample_rate).
+    effort : bool
+        Whether the messages carry an effort (a force, N) for each joint; without, the effort
+        array is empty, JointState's way of saying that a field is not available.
     """
 
-    def __init__(self, names: Sequence[str], sample_rate: float) -> None:
+    def __init__(self, names: Sequence[str], sample_rate: float, *, effort: bool = True) -> None:
         self.names = tuple(names)
         self.sample_rate = sample_rate
+        self.effort = effort
         self._zeros = (0.0,) * len(self.names)
         # The name sequence starts 4-aligned, so its bytes are the same whatever precedes it.
         block = _U32.pack(len(self.names))
@@ -82,14 +86,14 @@ class JointStateEncoder:
         pad = _padding(offset, 4)
         offset += pad + len(self._names)
         fields = f'<4siII{frame_id_length + 1}s{pad}x{len(self._names)}s'
-        for _array in range(3):
+        for count in (n, n, n if self.effort else 0):
             pad = _padding(offset, 4)
             offset += pad + 4
             fields += f'{pad}xI'
-            if n:
+            if count:
                 pad = _padding(offset, 8)
-                offset += pad + 8 * n
-                fields += f'{pad}x{n}d'
+                offset += pad + 8 * count
+                fields += f'{pad}x{count}d'
         return struct.Struct(fields)
 
     def encode(
@@ -106,19 +110,26 @@ class JointStateEncoder:
         step : int
             The step index (the stamp is its sim time; ``header.frame_id`` is :data:`FRAME_ID`).
         position, velocity, effort : sequence of float
-            As many values as joint names each; velocity and effort default to zeros (every
-            array is filled: rosbags cannot decode an empty trailing float array written by rclpy).
+            As many values as joint names each; velocity and effort default to zeros. Without
+            effort (the encoder's ``effort`` False) none may be given.
 
         Raises
         ------
         struct.error
-            If an array has not as many values as there are joint names.
+            If an array has not as many values as there are joint names, or an effort is given
+            to an encoder without.
         """
         frame = self._frame_id
         sec, nanosec = step_stamp(step, self.sample_rate)
         n = len(self._zeros)
         if velocity is None:
             velocity = self._zeros
+        if not self.effort:
+            if effort:
+                raise struct.error("this encoder's messages carry no effort")
+            return self._layout.pack(
+                ENCAPSULATION, sec, nanosec, len(frame) + 1, frame, self._names, n, *position, n, *velocity, 0
+            )
         if effort is None:
             effort = self._zeros
         return self._layout.pack(

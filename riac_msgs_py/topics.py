@@ -2,12 +2,12 @@
 
 | topic | from -> to | message | content |
 |---|---|---|---|
-| ``desired`` | substructure -> controller | JointState | x_d: position, velocity, effort = acceleration |
+| ``desired`` | substructure -> controller | JointState | x_d: position, velocity (effort empty) |
 | ``command`` | controller -> actuator | JointState | position x_c |
 | ``measured`` | actuator -> controller, substructure | JointState | position x_m (the LVDT, noisy) |
 | ``piston`` | actuator -> damper (simulation only) | JointState | true piston displacement, velocity |
 | ``force`` | damper (or bridge) -> substructure, actuator | JointState | effort: F_E (load cell), true F |
-| ``response`` | substructure -> recorder | JointState | each floor's committed x, v, a (relative) |
+| ``response`` | substructure -> recorder | JointState | floors' committed x, v; effort: net force M (a + iota a_g) |
 | ``applied`` | actuator (or bridge) -> recorder | JointState | each command applied, the safe-stop ramp included |
 | ``diagnostics`` | every node | DiagnosticArray | mode, faults, counters, deadline misses |
 | ``clock`` | the pacing node | Clock | sim time |
@@ -82,6 +82,15 @@ JOINT_NAMES: dict[Topic, tuple[str, ...]] = {
     Topic.RESPONSE: ('floor_1',),
     Topic.APPLIED: ('x_c', 'x_m'),
 }
+
+
+#: The loop topics whose JointState leaves ``effort`` empty: nothing in them is a force.
+EFFORTLESS: frozenset[Topic] = frozenset({Topic.DESIRED})
+
+
+def carries_effort(topic: Topic) -> bool:
+    """Whether ``topic``'s messages fill ``effort`` (with forces, N; or zeros where none acts)."""
+    return topic not in EFFORTLESS
 
 
 def floor_names(floors: int) -> tuple[str, ...]:

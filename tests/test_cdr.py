@@ -17,7 +17,7 @@ from riac_msgs_py.bag import TYPESTORE
 from riac_msgs_py.cdr import JointStateEncoder, decode_joint_state, encode_clock
 from riac_msgs_py.messages import LoopPublisherMessage
 from riac_msgs_py.stepping import FRAME_ID, step_stamp
-from riac_msgs_py.topics import JOINT_NAMES, MESSAGE_TYPES, RECORDED_TOPICS, Topic, floor_names
+from riac_msgs_py.topics import JOINT_NAMES, MESSAGE_TYPES, RECORDED_TOPICS, Topic, carries_effort, floor_names
 
 FS = 1024.0
 JOINT_STATE = 'sensor_msgs/msg/JointState'
@@ -88,6 +88,27 @@ def test_decoder_reads_rclpy_and_rosbags_bytes(topic: Topic, names: tuple[str, .
             assert values.position == tuple(position)
             assert values.velocity == tuple(velocity)
             assert values.effort == tuple(effort)
+
+
+@pytest.mark.parametrize(('topic', 'names'), NAMES, ids=[f'{t}-{len(n)}' for t, n in NAMES])
+def test_an_encoder_without_effort_leaves_it_empty_as_rosbags_and_rclpy_do(
+    topic: Topic, names: tuple[str, ...]
+) -> None:
+    encoder = JointStateEncoder(names, FS, effort=False)
+    builder = LoopPublisherMessage(topic, FS, names)
+    for step in STEPS:
+        position, velocity, _effort = arrays(len(names), step)
+        raw = encoder.encode(step, position, velocity)
+        assert raw == rosbags_bytes(step, names, position, velocity, [])
+        assert deserialize_message(raw, JointState) == builder.fill(step, position, velocity, [])
+        assert decode_joint_state(raw, FS) == (step, tuple(position), tuple(velocity), ())
+    if names:
+        with pytest.raises(struct.error, match='no effort'):
+            encoder.encode(0, position, velocity, [1.0] * len(names))
+
+
+def test_only_desired_leaves_effort_empty() -> None:
+    assert [topic for topic in RECORDED_TOPICS if not carries_effort(topic)] == [Topic.DESIRED]
 
 
 def test_default_velocity_and_effort_are_zeros_like_the_message_builder() -> None:

@@ -223,7 +223,6 @@ def test_trial_is_explicit_and_commit_satisfies_eq_1(kind: IntegratorKind) -> No
         integrator.commit(f_e)
         np.testing.assert_allclose(frame.acceleration(integrator.x, integrator.v, a_g, f_e), integrator.a, atol=1e-9)
     assert integrator.steps == 50
-    assert integrator.a_d == pytest.approx(float(integrator.a[0]))
 
 
 def test_initial_conditions_and_properties_before_a_step() -> None:

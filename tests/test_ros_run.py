@@ -12,8 +12,12 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
+from numerical_substructure.substructure_config import SubstructureConfig
+from riac_msgs_py.bag import read_run_bag
+from riac_msgs_py.parameters import load_parameter_files
 from riac_msgs_py.status import SIM_RUN
 from riac_msgs_py.stepping import FRAME_ID, step_from_stamp
 from riac_msgs_py.topics import LOOP_TOPICS
@@ -95,6 +99,20 @@ def test_the_bag_has_one_message_per_step_per_loop_topic_by_an_independent_reade
     assert loop_topics <= set(steps), sorted(steps)
     for topic in loop_topics:
         assert steps[topic] == list(range(STEPS)), topic
+
+
+def test_joint_state_effort_is_a_force_or_empty(composed: dict[str, Any]) -> None:
+    # desired has no force (effort empty); response's effort is each floor's net force M (a + iota a_g),
+    # checked against the equation of motion's other side, -(C v + K x + gamma f_e), from the bag alone.
+    run = read_run_bag(Path(composed['bag']))
+    assert run['desired'].effort.shape == (STEPS, 0)
+    frame = SubstructureConfig.from_parameters(load_parameter_files(['setup_a'])).frame
+    response, force = run['response'], run['force']
+    assert response.step.tolist() == force.step.tolist() == list(range(STEPS))
+    x, v, net = response.position, response.velocity, response.effort
+    other_side = -(x @ frame.K.T + v @ frame.C.T + np.outer(force.effort[:, 0], frame.damper_direction))
+    np.testing.assert_allclose(net, other_side, rtol=1e-7, atol=1e-9 * np.abs(net).max())
+    assert np.abs(net).max() > 100.0  # N: the floors move (about 500 N in these 2 s)
 
 
 def test_riac_report_recomputes_the_run_from_its_bag(composed: dict[str, Any], tmp_path: Path) -> None:

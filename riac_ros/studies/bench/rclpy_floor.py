@@ -33,7 +33,7 @@ from sensor_msgs.msg import JointState
 from riac_msgs_py.cdr import JointStateEncoder
 from riac_msgs_py.qos import loop_qos
 from riac_msgs_py.status import PACING_NODE, NodeName
-from riac_msgs_py.topics import JOINT_NAMES, RECORDED_TOPICS, Topic
+from riac_msgs_py.topics import JOINT_NAMES, RECORDED_TOPICS, Topic, carries_effort
 from riac_ros.run.domain import DomainLease
 
 #: Node -> (input topic -> lag: 0 = the step's own message, -1 = the previous step's), output topics.
@@ -68,7 +68,9 @@ class ForwardingNode(Node):
         self._outputs = [
             (
                 self.create_publisher(JointState, topic.value, qos),
-                JointStateEncoder(JOINT_NAMES[topic], sample_rate).encode(0, (0.0,) * len(JOINT_NAMES[topic])),
+                JointStateEncoder(JOINT_NAMES[topic], sample_rate, effort=carries_effort(topic)).encode(
+                    0, (0.0,) * len(JOINT_NAMES[topic])
+                ),
             )
             for topic in outputs
         ]
