@@ -204,8 +204,15 @@ def _rms(x: NDArray[np.float64]) -> float:
 
 
 def _nrms(error: NDArray[np.float64], signal: NDArray[np.float64]) -> float:
-    return 100.0 * float(np.std(error)) / float(np.std(signal))
+    return 100.0 * float(np.std(error)) / _nonzero(float(np.std(signal)), 'standard deviation')
 
 
 def _peak(error: NDArray[np.float64], signal: NDArray[np.float64]) -> float:
-    return 100.0 * float(np.max(np.abs(error))) / float(np.max(np.abs(signal)))
+    return 100.0 * float(np.max(np.abs(error))) / _nonzero(float(np.max(np.abs(signal))), 'peak')
+
+
+def _nonzero(norm: float, what: str) -> float:
+    """``norm`` of the signal an index is normalized by; ValueError when it is zero (a motionless reference)."""
+    if norm == 0.0:
+        raise ValueError(f'the reference signal has zero {what}: the benchmark index normalized by it is undefined')
+    return norm

@@ -146,7 +146,7 @@ class SubstructureConfig(SampleRateSetting):
     resampling: str = setting(
         'resampling', 'linear', 'how the record is brought to sample_rate', choices=RESAMPLING_METHODS
     )
-    scale: float = setting('scale', 0.5, 'factor on the record (0.5 x El Centro in the paper)', low=0.0)
+    scale: float = setting('scale', 0.5, 'factor on the record, > 0 (0.5 x El Centro in the paper)', low=1e-9)
     duration: float = setting('duration', 0.0, 'seconds of the record to run (0: the whole record)', low=0.0)
     pad: float = setting('pad', 0.0, 'seconds of zero ground motion (free vibration) after the record', low=0.0)
 

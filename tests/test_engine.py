@@ -8,11 +8,13 @@ hybrid loop's floor-1 peak is within 5 % of the all-numerical complete reference
 from __future__ import annotations
 
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from actuator_sim.actuator import ACTUATOR_SCHEMA
+from riac_msgs_py.errors import ParameterError
 from riac_msgs_py.parameters import ParameterSet, load_parameter_files, overlay, validated
 from riac_ros.run.engine import run_complete_reference, run_offline
 from riac_ros.run.summary import RunHistory, summarize
@@ -90,3 +92,27 @@ def test_setup_a_passive_off_saturates_the_valve_and_reports_it() -> None:
     assert summary['saturated_steps'] > 0
     assert summary['saturation_counts']['velocity'] == summary['saturated_steps']
     assert summary['saturation_counts']['stroke'] == summary['saturation_counts']['force'] == 0
+
+
+def test_a_record_of_zeros_runs_and_says_the_benchmark_indices_are_undefined(tmp_path: Path) -> None:
+    # Nothing moves the frame but the damper's rest force: the complete reference stays at zero, and
+    # the benchmark's indices, normalized by it, are undefined (said, not a ZeroDivisionError).
+    record = tmp_path / 'still.csv'
+    times = np.arange(0.0, 2.0, 0.01)
+    np.savetxt(record, np.column_stack([times, np.zeros_like(times)]), delimiter=',')
+    base = overlay(
+        load_parameter_files(['setup_a']), 'numerical_substructure', {'record': str(record), 'duration': 1.0}, 't'
+    )
+    history = run_offline(base)
+    reference = run_complete_reference(base, history.steps)
+    assert not np.any(reference)
+    summary = summarize(history, reference)
+    assert 'zero' in summary['benchmark_undefined']
+    assert 'benchmark' not in summary
+    assert summary['steps'] == history.steps == 1024
+
+
+@pytest.mark.parametrize('scale', [0.0, -0.5])
+def test_a_scale_that_is_not_positive_is_refused_before_anything_runs(scale: float) -> None:
+    with pytest.raises(ParameterError, match=rf'numerical_substructure\.scale = {scale}: expected a number >= 1e-09'):
+        run_offline(overlay(load_parameter_files(['setup_a']), 'numerical_substructure', {'scale': scale}, 't'))

@@ -114,14 +114,23 @@ def summarize(history: RunHistory, reference_floors: FloatArray | None = None) -
         }
     )
     if reference_floors is not None and 'indices_undefined' not in summary:
-        summary['benchmark'] = benchmark_indices(
-            history.x_d, history.x_m, history.sample_rate, floors=history.floors, reference=reference_floors
-        )
-        summary['benchmark_rounded'] = rounded_as_the_benchmark(summary['benchmark'])
-        reference_peaks = np.max(np.abs(reference_floors), axis=0)
-        summary['reference_peak_floor_displacement'] = reference_peaks.tolist()
-        summary['peak_floor_error'] = (
-            (np.max(np.abs(history.floors), axis=0) - reference_peaks) / reference_peaks
-        ).tolist()
+        try:
+            summary.update(_against_the_reference(history, reference_floors))
+        except ValueError as exc:  # a motionless reference (a record of zeros): J4-J9 are undefined
+            summary['benchmark_undefined'] = str(exc)
     summary.update(history.timing)
     return summary
+
+
+def _against_the_reference(history: RunHistory, reference_floors: FloatArray) -> dict[str, Any]:
+    """The benchmark's J1-J9 and the peak floor errors against the complete reference (ValueError if it is still)."""
+    benchmark = benchmark_indices(
+        history.x_d, history.x_m, history.sample_rate, floors=history.floors, reference=reference_floors
+    )
+    reference_peaks = np.max(np.abs(reference_floors), axis=0)
+    return {
+        'benchmark': benchmark,
+        'benchmark_rounded': rounded_as_the_benchmark(benchmark),
+        'reference_peak_floor_displacement': reference_peaks.tolist(),
+        'peak_floor_error': ((np.max(np.abs(history.floors), axis=0) - reference_peaks) / reference_peaks).tolist(),
+    }
