@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 import yaml
@@ -93,3 +94,21 @@ def test_identify_bad_parameter_names_the_key(tmp_path, capsys):
     bad.write_text('identification:\n  ros__parameters:\n    bandwidth: 900.0\n', encoding='utf-8')
     assert main(['identify', '--params', *setup_files('setup_a'), str(bad)]) == 2
     assert 'identification.bandwidth' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ('section', 'named'),
+    [
+        ('    interlock:\n      stroke:\n        limit: .inf\n', r'interlock\.stroke\.limit = inf'),
+        ('    interlock:\n      safe:\n        rate: fast\n', r"interlock\.safe\.rate = 'fast'"),
+        ('    interlock:\n      safe:\n        rate: .nan\n', r'interlock\.safe\.rate = nan'),
+    ],
+)
+def test_interlock_settings_riac_run_refuses_are_refused_before_the_rig_moves(tmp_path, capsys, section, named):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n' + section, encoding='utf-8')
+    assert main(['identify', '--params', *setup_files('setup_a'), str(bad), '--out', str(tmp_path / 'out')]) == 2
+    error = capsys.readouterr().err
+    assert re.search(named, error), error
+    assert str(bad) in error
+    assert not (tmp_path / 'out').exists()
