@@ -78,19 +78,21 @@ def run(args: argparse.Namespace) -> int:
     parameters = run_parameters(parameter_set(args), run_options(args))
     actuator = ActuatorKind(args.actuator)
     checked = preflight(parameters, actuator=actuator, allow_saturation=args.allow_saturation)
-    if args.engine == 'ros':
-        from riac_ros.run.ros_run import RUN_NODES, check_node_parameters, run_parameter_set
-
-        planned_bag = args.bag or Path('bag')
-        check_node_parameters(run_parameter_set(parameters, planned_bag, RUN_NODES[actuator]), RUN_NODES[actuator])
+    planned_out = args.out or Path('runs') / time.strftime('run-%Y%m%d-%H%M%S')
     if args.bag is not None:
         new_directory(args.bag, '--bag', create=False)
-    out = (
-        new_directory(args.out, '--out')
-        if args.out
-        else fresh_directory(Path('runs') / time.strftime('run-%Y%m%d-%H%M%S'))
-    )
+        if args.out is not None and args.bag.resolve() == args.out.resolve():
+            raise RiacError(f'--bag {args.bag} is --out: give the bag a directory of its own (default: OUT/bag)')
+    if args.engine == 'ros':
+        from riac_ros.run.ros_run import RUN_NODES, check_free_space, check_node_parameters, run_parameter_set
+
+        planned_bag = args.bag or planned_out / 'bag'
+        check_node_parameters(run_parameter_set(parameters, planned_bag, RUN_NODES[actuator]), RUN_NODES[actuator])
+        check_free_space(parameters, planned_bag)
+    out = new_directory(args.out, '--out') if args.out else fresh_directory(planned_out)
     bag = args.bag or out / 'bag'
+    if args.engine == 'ros':
+        make_bag_parent(bag)
     (out / 'params.yaml').write_text(dump_parameter_set(parameters))
     extra: dict[str, Any] = {'engine': args.engine, 'out': str(out)}
     if checked.exceeded:
@@ -135,6 +137,22 @@ def new_directory(path: Path, option: str, *, create: bool = True) -> Path:
     if create:
         path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def make_bag_parent(bag: Path) -> None:
+    """Make the directory the bag goes in (the recorder makes the bag's own); an empty ``bag`` is taken over.
+
+    Raises
+    ------
+    RiacError
+        When that directory cannot be made (``--bag`` under a file, a read-only or virtual file system).
+    """
+    try:
+        if bag.is_dir():
+            bag.rmdir()  # empty (new_directory): the recorder writes a new bag there
+        bag.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RiacError(f'--bag {bag}: cannot make its directory: {exc.strerror or exc}') from exc
 
 
 def fresh_directory(path: Path) -> Path:
