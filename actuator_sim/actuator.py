@@ -51,7 +51,7 @@ from actuator_sim.plant_models import PhysicalParameters, PlantModel, is_hurwitz
 from actuator_sim.transfer_system import TRANSFER_SYSTEM_KEYS, TransferSystemSetting
 from riac_msgs_py.config import SampleRateSetting, SeedSetting, setting
 from riac_msgs_py.paper import EQ33_SETUP_A, NOISE_LINES
-from riac_msgs_py.parameters import DEFAULT_SOURCE, VALUES_SOURCE
+from riac_msgs_py.parameters import DEFAULT_SOURCE, VALUES_SOURCE, Schema
 from riac_msgs_py.status import NodeName
 
 NODE = NodeName.ACTUATOR.value
@@ -99,6 +99,13 @@ class ActuatorConfig(SampleRateSetting, SeedSetting, TransferSystemSetting):
     """
 
     NODE: ClassVar[str] = NODE
+
+    @classmethod
+    def section_schema(cls, node: str) -> Schema:
+        """The actuator's keys and the interlocks' (``interlock.*``), which its section may hold as well."""
+        from actuator_sim.interlocks import INTERLOCK_PARAMS  # that module builds on this one
+
+        return Schema(node, cls.schema(node).params + INTERLOCK_PARAMS)
 
     plant_form: PlantForm = setting(
         'plant.form', PlantForm.COEFFICIENTS, 'how the true plant is given', choices=PlantForm

@@ -185,6 +185,12 @@ class Config:
         return schema
 
     @classmethod
+    def section_schema(cls, node: str) -> Schema:
+        """Every key the section of ``node`` may hold, when these settings own it: their own, and
+        (a subclass adds them) those of the blocks that share the section."""
+        return cls.schema(node)
+
+    @classmethod
     def declared_params(cls) -> tuple[Param, ...]:
         """The parameters this class declares itself (not those of its bases)."""
         own = inspect.get_annotations(cls)
@@ -204,7 +210,8 @@ class Config:
         schema = cls.schema(name)
         given = node_values(parameter_set, name)
         if cls.OWNS_SECTION:
-            values = validated(parameter_set, schema)
+            section = validated(parameter_set, cls.section_schema(name))
+            values = {param.key: section[param.key] for param in schema.params}
         else:
             keys = {param.key for param in schema.params}
             values = schema.validate({key: sourced for key, sourced in given.items() if key in keys})

@@ -297,3 +297,22 @@ def test_the_free_distance_shortcut_changes_no_command(changes: dict[str, float]
     fast = outputs()
     monkeypatch.setattr('actuator_sim.interlocks.free_distance', lambda *_: math.inf)
     assert outputs() == fast
+
+
+def test_interlock_keys_in_the_actuators_own_section_are_taken_and_misspelt_ones_refused(tmp_path: Any) -> None:
+    # The README lists interlock.* among the actuator's keys: its section may hold them beside /**'s.
+    from riac_msgs_py.parameters import load_parameter_files
+
+    own = tmp_path / 'own.yaml'
+    own.write_text('actuator:\n  ros__parameters:\n    interlock:\n      stroke:\n        limit: 0.004\n')
+    parameters = load_parameter_files(['setup_a', str(own)])
+    assert ActuatorConfig.from_parameters(parameters).stroke_limit == 0.125  # the actuator's own keys as before
+    interlock = InterlockConfig.from_parameters(parameters)
+    assert interlock.stroke == 0.004
+    assert interlock.sources['interlock.stroke.limit'] == str(own)
+    typo = tmp_path / 'typo.yaml'
+    typo.write_text('actuator:\n  ros__parameters:\n    interlock:\n      strok:\n        limit: 0.004\n')
+    with pytest.raises(
+        ParameterError, match=r'interlock\.strok\.limit .*unknown key.*did you mean interlock\.stroke\.limit'
+    ):
+        ActuatorConfig.from_parameters(load_parameter_files(['setup_a', str(typo)]))
