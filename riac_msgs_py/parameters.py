@@ -451,6 +451,30 @@ def _check_section(source: str, node: str, sections: Collection[str]) -> None:
     )
 
 
+def check_root_namespace(parameter_set: ParameterSet, sections: Collection[str] = PARAMETER_SECTIONS) -> None:
+    """Refuse a section that addresses no node of the root namespace, where ``riac run`` starts every node.
+
+    A section such as ``rig1/actuator`` would apply to no node of such a run (rcl would only warn),
+    and its values would be left out silently.
+
+    Raises
+    ------
+    ParameterFileError
+        Naming the section's file and the section.
+    """
+    for section, values in parameter_set.items():
+        if values and not any(section_matches(section, node_fqn(name)) for name in sections):
+            source = next(iter(values.values())).source
+            last = section.rpartition('/')[2]
+            raise ParameterFileError(
+                source,
+                f'section {section}',
+                '-',
+                f'a section of a node in the root namespace, where riac run starts its nodes: {last} or /**/{last}',
+                'addresses no node of this run',
+            )
+
+
 #: What a namespace wildcard of a section name stands for (rcl's).
 _NAME_PATTERNS = {'**': '(?:/[^/]+)*', '*': '/[^/]+'}
 

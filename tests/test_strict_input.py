@@ -243,3 +243,44 @@ def test_the_bundled_default_runs_pass_the_preflight_check(setup: str) -> None:
     checked = preflight(run_parameters(load_parameter_files([setup]), RunOptions()))
     assert checked.exceeded == ()
     assert checked.steps == 40 * 1024  # the whole El Centro record (40 s) at 1024 Hz
+
+
+@pytest.mark.parametrize('section', ['/rig1/actuator', 'rig1/actuator', '/rig1/*'])
+def test_riac_run_refuses_a_section_that_addresses_no_node_of_its_root_namespace(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], section: str
+) -> None:
+    # riac run starts its nodes in /: a namespaced section would apply to none of them (rcl only warns).
+    extra = tmp_path / 'namespaced.yaml'
+    extra.write_text(f'{section}:\n  ros__parameters:\n    interlock:\n      stroke:\n        limit: 0.0001\n')
+    out = tmp_path / 'out'
+    code = main(
+        ['run', '--engine', 'offline', '--params', 'setup_a', str(extra), '--duration', '0.1', '--out', str(out)]
+    )
+    assert code == 2
+    error = capsys.readouterr().err
+    assert f'{extra}: section {section.lstrip("/")} (addresses no node of this run)' in error
+    assert not out.exists()
+
+
+def test_riac_run_takes_a_section_of_any_namespace_that_reaches_its_node(tmp_path: Path) -> None:
+    extra = tmp_path / 'wildcards.yaml'
+    extra.write_text('/**/actuator:\n  ros__parameters:\n    lvdt:\n      bits: 16\n')
+    out = tmp_path / 'out'
+    assert (
+        main(
+            [
+                'run',
+                '--engine',
+                'offline',
+                '--params',
+                'setup_a',
+                str(extra),
+                '--duration',
+                '0.1',
+                '--no-plots',
+                '--out',
+                str(out),
+            ]
+        )
+        == 0
+    )

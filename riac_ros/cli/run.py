@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from riac_msgs_py.errors import RiacError
-from riac_msgs_py.parameters import dump_parameter_set
+from riac_msgs_py.parameters import check_root_namespace, dump_parameter_set
 from riac_msgs_py.runtime_parameters import TimingMode
 from riac_ros.cli.common import (
     add_json_argument,
@@ -76,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
     from riac_ros.run.summary import summarize
 
     parameters = run_parameters(parameter_set(args), run_options(args))
+    check_root_namespace(parameters)
     actuator = ActuatorKind(args.actuator)
     checked = preflight(parameters, actuator=actuator, allow_saturation=args.allow_saturation)
     planned_out = args.out or Path('runs') / time.strftime('run-%Y%m%d-%H%M%S')
