@@ -284,3 +284,29 @@ def test_riac_run_takes_a_section_of_any_namespace_that_reaches_its_node(tmp_pat
         )
         == 0
     )
+
+
+@pytest.mark.parametrize('engine', ['offline', 'ros'])
+def test_a_wildcard_key_no_node_declares_is_refused_with_the_closest_known_one(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], engine: str
+) -> None:
+    pytest.importorskip('rclpy')  # the node schemas it is checked against import rclpy
+    extra = tmp_path / 'typo.yaml'
+    extra.write_text('/**:\n  ros__parameters:\n    sampel_rate: 2048.0\n    timing:\n      mode: lockstep\n')
+    out = tmp_path / 'out'
+    code = main(['run', '--engine', engine, '--params', 'setup_a', str(extra), '--duration', '0.1', '--out', str(out)])
+    assert code == 2
+    error = capsys.readouterr().err
+    assert f'{extra}: /**.sampel_rate = 2048.0 (unknown key)' in error
+    assert 'did you mean sample_rate?' in error
+    assert not out.exists()
+
+
+@pytest.mark.parametrize('setup', ['setup_a', 'setup_b', 'benchmark'])
+def test_every_wildcard_key_of_the_bundled_files_is_declared_by_a_node(setup: str) -> None:
+    pytest.importorskip('rclpy')
+    from riac_ros.run.ros_run import check_wildcard_keys
+
+    parameters = load_parameter_files([setup])
+    assert parameters['/**']
+    check_wildcard_keys(parameters)

@@ -21,6 +21,7 @@ from riac_ros.cli.common import (
     to_jsonable,
 )
 from riac_ros.run.options import ActuatorKind, DamperMode, RunOptions, run_parameters
+from riac_ros.run.ros_run import check_wildcard_keys
 
 HELP = 'run one real-time hybrid simulation (default: setup A, 0.5 x El Centro, damper on, RIAC, ROS lockstep)'
 
@@ -77,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
 
     parameters = run_parameters(parameter_set(args), run_options(args))
     check_root_namespace(parameters)
+    check_wildcard_keys(parameters)
     actuator = ActuatorKind(args.actuator)
     checked = preflight(parameters, actuator=actuator, allow_saturation=args.allow_saturation)
     planned_out = args.out or Path('runs') / time.strftime('run-%Y%m%d-%H%M%S')

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import difflib
+import importlib.util
 import os
 import shutil
 import signal
@@ -45,8 +47,16 @@ from actuator_sim.bridge.protocol import free_port, generate_key, write_key
 from actuator_sim.interlocks import INTERLOCK_PARAMS
 from numerical_substructure.substructure_config import SubstructureConfig
 from riac_msgs_py.bag import estimated_bag_size
-from riac_msgs_py.errors import RiacError
-from riac_msgs_py.parameters import ParameterSet, Schema, dump_parameter_set, node_values, overlay, validated
+from riac_msgs_py.errors import ParameterError, RiacError
+from riac_msgs_py.parameters import (
+    WILDCARD,
+    ParameterSet,
+    Schema,
+    dump_parameter_set,
+    node_values,
+    overlay,
+    validated,
+)
 from riac_msgs_py.runtime_parameters import RUNTIME_PARAMS, TimingMode, with_runtime
 from riac_msgs_py.status import BRIDGE_RUN, EXECUTABLES, PACING_NODE, SIM_RUN, NodeName, RunNodes, is_reported
 from riac_msgs_py.stop_signals import StopSignals
@@ -231,6 +241,36 @@ def check_node_parameters(run_set: ParameterSet, run: RunNodes) -> None:
     schemas = _node_schemas()
     for name in run.nodes:
         validated(run_set, with_runtime(schemas[name]))
+
+
+def check_wildcard_keys(parameter_set: ParameterSet) -> None:
+    """Refuse a ``/**`` key that no node declares: a misspelt ``sample_rate`` would otherwise be left at its default.
+
+    rcl hands every node the ``/**`` section and each takes the keys it declares, so a key that
+    none of riac's nodes declares (their schemas and the runtime parameters) reaches nothing. The
+    node schemas are those of the node modules, which import rclpy: where it is not installed (an
+    offline-only environment) the check is left out.
+
+    Raises
+    ------
+    ParameterError
+        Naming the key's file, the key, its value and the closest known key.
+    """
+    if importlib.util.find_spec('rclpy') is None:
+        return
+    known = sorted({param.key for schema in _node_schemas().values() for param in with_runtime(schema).params})
+    for key, sourced in parameter_set.get(WILDCARD, {}).items():
+        if key not in known:
+            close = difflib.get_close_matches(key, known, n=1)
+            hint = f'; did you mean {close[0]}?' if close else ''
+            raise ParameterError(
+                sourced.source,
+                WILDCARD,
+                key,
+                sourced.value,
+                f'a key that one of the nodes declares{hint}',
+                'unknown key',
+            )
 
 
 def _node_schemas() -> dict[NodeName, Schema]:
