@@ -310,3 +310,27 @@ def test_every_wildcard_key_of_the_bundled_files_is_declared_by_a_node(setup: st
     parameters = load_parameter_files([setup])
     assert parameters['/**']
     check_wildcard_keys(parameters)
+
+
+def test_the_offline_engine_refuses_the_runtime_values_a_node_would(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip('rclpy')  # the nodes' schemas
+    extra = tmp_path / 'turbo.yaml'
+    extra.write_text('/**:\n  ros__parameters:\n    timing:\n      mode: turbo\n')
+    code = main(
+        [
+            'run',
+            '--engine',
+            'offline',
+            '--params',
+            'setup_a',
+            str(extra),
+            '--duration',
+            '0.1',
+            '--out',
+            str(tmp_path / 'o'),
+        ]
+    )
+    assert code == 2
+    assert "timing.mode = 'turbo': expected a string, one of lockstep, realtime" in capsys.readouterr().err

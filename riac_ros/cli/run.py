@@ -21,7 +21,14 @@ from riac_ros.cli.common import (
     to_jsonable,
 )
 from riac_ros.run.options import ActuatorKind, DamperMode, RunOptions, run_parameters
-from riac_ros.run.ros_run import check_wildcard_keys
+from riac_ros.run.ros_run import (
+    RUN_NODES,
+    check_free_space,
+    check_node_parameters,
+    check_wildcard_keys,
+    node_schemas_importable,
+    run_parameter_set,
+)
 
 HELP = 'run one real-time hybrid simulation (default: setup A, 0.5 x El Centro, damper on, RIAC, ROS lockstep)'
 
@@ -86,11 +93,10 @@ def run(args: argparse.Namespace) -> int:
         new_directory(args.bag, '--bag', create=False)
         if args.out is not None and args.bag.resolve() == args.out.resolve():
             raise RiacError(f'--bag {args.bag} is --out: give the bag a directory of its own (default: OUT/bag)')
-    if args.engine == 'ros':
-        from riac_ros.run.ros_run import RUN_NODES, check_free_space, check_node_parameters, run_parameter_set
-
-        planned_bag = args.bag or planned_out / 'bag'
+    planned_bag = args.bag or planned_out / 'bag'
+    if args.engine == 'ros' or node_schemas_importable():  # offline too: a file one engine takes, both take
         check_node_parameters(run_parameter_set(parameters, planned_bag, RUN_NODES[actuator]), RUN_NODES[actuator])
+    if args.engine == 'ros':
         check_free_space(parameters, planned_bag)
     out = new_directory(args.out, '--out') if args.out else fresh_directory(planned_out)
     bag = args.bag or out / 'bag'

@@ -243,6 +243,11 @@ def check_node_parameters(run_set: ParameterSet, run: RunNodes) -> None:
         validated(run_set, with_runtime(schemas[name]))
 
 
+def node_schemas_importable() -> bool:
+    """Whether the node modules, and so their schemas, can be imported here (they import rclpy)."""
+    return importlib.util.find_spec('rclpy') is not None
+
+
 def check_wildcard_keys(parameter_set: ParameterSet) -> None:
     """Refuse a ``/**`` key that no node declares: a misspelt ``sample_rate`` would otherwise be left at its default.
 
@@ -256,7 +261,7 @@ def check_wildcard_keys(parameter_set: ParameterSet) -> None:
     ParameterError
         Naming the key's file, the key, its value and the closest known key.
     """
-    if importlib.util.find_spec('rclpy') is None:
+    if not node_schemas_importable():
         return
     known = sorted({param.key for schema in _node_schemas().values() for param in with_runtime(schema).params})
     for key, sourced in parameter_set.get(WILDCARD, {}).items():
