@@ -147,7 +147,9 @@ class SubstructureConfig(SampleRateSetting):
         'resampling', 'linear', 'how the record is brought to sample_rate', choices=RESAMPLING_METHODS
     )
     scale: float = setting('scale', 0.5, 'factor on the record, > 0 (0.5 x El Centro in the paper)', low=1e-9)
-    duration: float = setting('duration', 0.0, 'seconds of the record to run (0: the whole record)', low=0.0)
+    duration: float = setting(
+        'duration', 0.0, "seconds of the record to run (0: the whole record; at most the record's length)", low=0.0
+    )
     pad: float = setting('pad', 0.0, 'seconds of zero ground motion (free vibration) after the record', low=0.0)
 
     @cached_property
@@ -222,6 +224,18 @@ class SubstructureConfig(SampleRateSetting):
             f'(duration {seconds:g} s + pad {self.pad:g} s) x sample_rate {self.sample_rate:g} Hz = {steps:.3g} steps',
         )
 
+    def _check_duration_within_record(self) -> None:
+        """A ``duration`` past the record's end is refused: zero ground motion after it is ``pad``, said so."""
+        record = self.record_motion
+        if self.duration > 0.0 and round(self.duration * self.sample_rate) > round(record.duration * self.sample_rate):
+            raise self.error(
+                'duration',
+                f"at most the record's length, {record.duration:g} s ({len(record)} samples at dt {record.dt:g} s); "
+                'for free vibration after the record set numerical_substructure.pad (seconds of zero ground motion '
+                'after it) in a parameter file',
+                f'past the end of the record {record.source or record.name}',
+            )
+
     def ground_motion(self) -> GroundMotion:
         """The record at ``sample_rate``, scaled, trimmed to ``duration`` (when > 0) and padded by ``pad``.
 
@@ -230,10 +244,12 @@ class SubstructureConfig(SampleRateSetting):
         ParameterError
             Naming ``record`` when the file cannot be read; ``scale`` when the scaled peak ground
             acceleration is above :data:`~numerical_substructure.ground_motion.PLAUSIBLE_PGA`; the key
-            that makes the run longer than :data:`MAX_STEPS` (:meth:`run_steps`).
+            that makes the run longer than :data:`MAX_STEPS` (:meth:`run_steps`); ``duration`` when it
+            runs past the record's end (zero ground motion after the record is ``pad``, asked for by name).
         """
         record = self.record_motion
         self.run_steps()  # raises before anything of the run's length is allocated
+        self._check_duration_within_record()
         peak = record.pga * self.scale
         if peak > PLAUSIBLE_PGA:
             raise self.error(
