@@ -140,7 +140,7 @@ class SubstructureConfig(SampleRateSetting):
     record_units: str = setting(
         'record_units',
         'auto',
-        'acceleration units of the record (auto: AT2 header, text m/s^2)',
+        "acceleration units of the record (auto: g in an AT2; in text, the header's bracketed unit, else m/s^2)",
         choices=UNIT_CHOICES,
     )
     resampling: str = setting(

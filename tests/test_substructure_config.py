@@ -150,7 +150,7 @@ def test_foreign_keys_are_left_out() -> None:
         ({'check.frequencies': [1.0, 2.0, 3.0, 4.0]}, 'check.frequencies', 'at most 3'),
         ({'integrator': 'euler'}, 'integrator', 'cr, newmark, zoh'),
         ({'record': 'northridge'}, 'record', 'no such record'),
-        ({'scale': -1.0}, 'scale', '>= 0'),
+        ({'scale': 0.0}, 'scale', '>= 1e-09'),
         ({'sample_rate': 0.0}, 'sample_rate', '>= 1'),
     ],
 )
