@@ -7,6 +7,8 @@ bytes that rclpy received, so what is stored is exactly what went over the wire.
 from __future__ import annotations
 
 import itertools
+import math
+import os
 import struct
 import threading
 import time
@@ -26,6 +28,7 @@ from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
 
 from riac_msgs_py.cdr import JointStateEncoder, decode_joint_state
+from riac_msgs_py.errors import RiacError
 from riac_msgs_py.mcap_stream import StreamedMessage, stream_messages
 from riac_msgs_py.topics import JOINT_NAMES, RECORDED_TOPICS, Topic, carries_effort, floor_names
 
@@ -46,6 +49,9 @@ ROS_DISTRO = 'jazzy'
 
 #: The metadata file of a rosbag2 bag.
 METADATA = 'metadata.yaml'
+
+#: A bag's location as the reading functions take it: its directory (or its MCAP file), as a str or a path.
+BagPath = str | os.PathLike[str]
 
 #: Seconds of log time after which the writer flushes its pending chunk and the metadata.
 FLUSH_PERIOD = 0.25
@@ -332,17 +338,43 @@ class RunBag:
         return self.series[matches[0]]
 
 
-def bag_is_complete(path: Path) -> bool:
+class BagError(RiacError, ValueError):
+    """A bag that cannot be read as a run's record: damaged, not a riac run bag, or not a complete record."""
+
+
+def bag_directory(path: BagPath) -> Path:
+    """The bag directory ``path`` names: itself, or the directory of the MCAP file it names.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``path`` does not exist, is a file other than an ``.mcap``, or a directory without ``metadata.yaml``
+        and without an MCAP file.
+    """
+    path = Path(path)
+    if path.is_file():
+        if path.suffix == '.mcap':
+            return path.parent
+        raise FileNotFoundError(
+            f'{path}: a file, not a rosbag2 bag: give the bag directory (the one holding {METADATA} and the .mcap)'
+        )
+    if not path.exists():
+        raise FileNotFoundError(f'{path}: no such bag directory')
+    if not (path / METADATA).is_file() and not _mcap_files(path):
+        raise FileNotFoundError(f'{path}: not a rosbag2 bag (no {METADATA} and no .mcap file)')
+    return path
+
+
+def bag_is_complete(path: BagPath) -> bool:
     """True if the bag at ``path`` was closed (rosbags reads its index), False if it was cut short.
 
     Raises
     ------
     FileNotFoundError
-        If ``path`` holds neither ``metadata.yaml`` nor an MCAP file.
+        If ``path`` holds neither ``metadata.yaml`` nor an MCAP file (:func:`bag_directory`).
     """
+    path = bag_directory(path)
     if not (path / METADATA).is_file():
-        if not _mcap_files(path):
-            raise FileNotFoundError(f'{path}: not a rosbag2 bag (no metadata.yaml and no .mcap file)')
         return False
     try:
         with Reader(path):
@@ -355,69 +387,155 @@ def _mcap_files(path: Path) -> list[Path]:
     return sorted(path.glob('*.mcap')) if path.is_dir() else []
 
 
+#: What reading a damaged bag's messages raises: a cut or corrupt record, a message that does not decode.
+_DAMAGE = (ValueError, KeyError, IndexError, struct.error, UnicodeDecodeError, ReaderError)
+
+
 def _messages(path: Path, topics: Iterable[str] | None, complete: bool) -> Iterator[StreamedMessage]:
-    """The messages of ``topics`` (all by default), through rosbags' index or, if cut short, front to back."""
+    """The messages of ``topics`` (all by default), through rosbags' index or, if cut short, front to back.
+
+    Raises
+    ------
+    BagError
+        If the MCAP file is not MCAP, or a record in it is corrupt.
+    """
     wanted = set(topics) if topics is not None else None
-    if complete:
-        with Reader(path) as reader:
-            connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
-            for connection, timestamp, raw in reader.messages(connections):
-                yield StreamedMessage(connection.topic, connection.msgtype, timestamp, raw)
-        return
-    for mcap in _mcap_files(path):
-        for message in stream_messages(mcap):
-            if wanted is None or message.topic in wanted:
-                yield message
+    try:
+        if complete:
+            with Reader(path) as reader:
+                connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
+                for connection, timestamp, raw in reader.messages(connections):
+                    yield StreamedMessage(connection.topic, connection.msgtype, timestamp, raw)
+            return
+        for mcap in _mcap_files(path):
+            for message in stream_messages(mcap):
+                if wanted is None or message.topic in wanted:
+                    yield message
+    except _DAMAGE as exc:
+        # stream_messages names the MCAP file itself; rosbags' and struct's errors do not.
+        problem = str(exc) if str(exc).startswith(str(path)) else f'{path}: a damaged MCAP file ({exc})'
+        raise BagError(problem) from exc
 
 
-def read_run_bag(path: Path, topics: Iterable[str] | None = None) -> RunBag:
+def bag_custom_data(path: BagPath) -> dict[str, str] | None:
+    """The ``custom_data`` of the bag's ``metadata.yaml``; None when it has none (a recorder killed before it).
+
+    rosbags writes custom_data but does not expose it on its Reader, so it is read from the file (written at
+    open, so a truncated bag has it too).
+
+    Raises
+    ------
+    BagError
+        If ``metadata.yaml`` is not UTF-8 YAML holding a ``rosbag2_bagfile_information`` mapping.
+    """
+    metadata = bag_directory(path) / METADATA
+    if not metadata.is_file():
+        return None
+    expected = 'expected the rosbag2 metadata a recorder writes (a rosbag2_bagfile_information mapping)'
+    try:
+        document = yaml.safe_load(metadata.read_text(encoding='utf-8'))
+    except UnicodeDecodeError as exc:
+        raise BagError(f'{metadata}: not UTF-8 text (byte {exc.start}): {expected}') from exc
+    except yaml.YAMLError as exc:
+        raise BagError(f'{metadata}: not YAML ({_yaml_problem(exc)}): {expected}') from exc
+    information = document.get('rosbag2_bagfile_information') if isinstance(document, dict) else None
+    custom = information.get('custom_data') if isinstance(information, dict) else None
+    if not isinstance(information, dict) or not isinstance(custom, dict | None):
+        raise BagError(f'{metadata}: {expected}, with custom_data a mapping')
+    return {str(key): str(value) for key, value in (custom or {}).items()}
+
+
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    """A YAML error on one line: its problem and where."""
+    if isinstance(exc, yaml.MarkedYAMLError) and exc.problem_mark is not None:
+        mark = exc.problem_mark
+        return f'{exc.problem} at line {mark.line + 1}, column {mark.column + 1}'
+    return ' '.join(str(exc).split())
+
+
+def _sample_rate(path: Path, value: str) -> float:
+    """The sample rate (Hz) that ``metadata.yaml`` names.
+
+    Raises
+    ------
+    BagError
+        If it is not a positive, finite number.
+    """
+    try:
+        rate = float(value)
+    except ValueError:
+        rate = math.nan
+    if not (math.isfinite(rate) and rate > 0):
+        raise BagError(f'{path / METADATA}: custom_data {SAMPLE_RATE_KEY} = {value!r}: expected a positive number (Hz)')
+    return rate
+
+
+def read_run_bag(path: BagPath, topics: Iterable[str] | None = None) -> RunBag:
     """Read the JointState topics and the status of a run bag, recovering a truncated one.
 
     A bag whose recorder was killed (no MCAP summary, perhaps no ``metadata.yaml``) is read front
     to back (:func:`riac_msgs_py.mcap_stream.stream_messages`): every message of the chunks written
     before the cut is recovered, and the result says ``recovered``.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The bag directory, or its MCAP file.
+    topics : iterable of str, optional
+        The topics to read (``/desired``); all by default.
+
     Raises
     ------
     FileNotFoundError
-        If ``path`` holds no bag.
+        If ``path`` holds no bag (:func:`bag_directory`).
+    BagError
+        If the bag is damaged (its ``metadata.yaml`` unreadable, its MCAP file missing or corrupt, a
+        message that does not decode) or is no riac run bag (it does not tell its sample rate).
     """
+    path = bag_directory(path)
+    custom_data = bag_custom_data(path)
+    if not _mcap_files(path):
+        raise BagError(f'{path}: {METADATA} but no .mcap file: the bag has lost its messages')
     complete = bag_is_complete(path)
-    # rosbags writes custom_data but does not expose it on its Reader: read it from metadata.yaml (written
-    # at open, so a truncated bag has it too).
-    custom_data: dict[str, str] = {}
-    if (path / METADATA).is_file():
-        metadata = yaml.safe_load((path / METADATA).read_text(encoding='utf-8'))
-        custom_data = dict(metadata.get('rosbag2_bagfile_information', {}).get('custom_data') or {})
     messages: Iterable[tuple[str, str, int, bytes]] = _messages(path, topics, complete)
-    if SAMPLE_RATE_KEY in custom_data:
-        sample_rate = float(custom_data[SAMPLE_RATE_KEY])
-    elif not (path / METADATA).is_file():
+    if custom_data is None:
         # A recorder killed before metadata.yaml was written: the sample rate from the stamps themselves.
         messages = list(messages)
         sample_rate = _sample_rate_from_stamps(path, messages)
+    elif SAMPLE_RATE_KEY in custom_data:
+        sample_rate = _sample_rate(path, custom_data[SAMPLE_RATE_KEY])
     else:
-        raise ValueError(f'{path}: not a riac run bag (no {SAMPLE_RATE_KEY} in the custom_data of {METADATA})')
+        raise BagError(f'{path}: not a riac run bag (no {SAMPLE_RATE_KEY} in the custom_data of {METADATA})')
     rows: dict[str, list[tuple[int, int, Sequence[float], Sequence[float], Sequence[float]]]] = {}
     status: list[StatusRecord] = []
     for topic, msgtype, timestamp, raw in messages:
-        if msgtype == 'sensor_msgs/msg/JointState':
-            # The loop messages decode with riac's own CDR reader (several times faster than rosbags').
-            values = decode_joint_state(raw, sample_rate)
-            sec, nanosec = _STAMP.unpack_from(raw, 4)
-            rows.setdefault(topic, []).append(
-                (values.step, sec * 1_000_000_000 + nanosec, values.position, values.velocity, values.effort)
-            )
-        elif msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
-            message: Any = TYPESTORE.deserialize_cdr(raw, msgtype)
-            for item in message.status:
-                status.append(
-                    StatusRecord(
-                        timestamp, item.name, int(item.level), item.message, {kv.key: kv.value for kv in item.values}
-                    )
+        try:
+            if msgtype == 'sensor_msgs/msg/JointState':
+                # The loop messages decode with riac's own CDR reader (several times faster than rosbags').
+                values = decode_joint_state(raw, sample_rate)
+                rows.setdefault(topic, []).append(
+                    (values.step, _stamp_ns(raw), values.position, values.velocity, values.effort)
                 )
+            elif msgtype == 'diagnostic_msgs/msg/DiagnosticArray':
+                status.extend(_status_records(timestamp, TYPESTORE.deserialize_cdr(raw, msgtype)))
+        except _DAMAGE as exc:
+            raise BagError(f'{path}: a {topic} message logged at {timestamp} ns does not decode ({exc})') from exc
     series = {topic: _series(topic, items) for topic, items in rows.items()}
-    return RunBag(path, series, status, custom_data, recovered=not complete)
+    return RunBag(path, series, status, custom_data or {}, recovered=not complete)
+
+
+def _stamp_ns(raw: bytes) -> int:
+    """A loop message's header.stamp, ns."""
+    sec, nanosec = _STAMP.unpack_from(raw, 4)
+    return int(sec) * 1_000_000_000 + int(nanosec)
+
+
+def _status_records(timestamp: int, message: Any) -> list[StatusRecord]:
+    """The records of one ``status`` message (a DiagnosticArray)."""
+    return [
+        StatusRecord(timestamp, item.name, int(item.level), item.message, {kv.key: kv.value for kv in item.values})
+        for item in message.status
+    ]
 
 
 def _sample_rate_from_stamps(path: Path, messages: Sequence[tuple[str, str, int, bytes]]) -> float:
@@ -425,20 +543,27 @@ def _sample_rate_from_stamps(path: Path, messages: Sequence[tuple[str, str, int,
 
     Every loop message is stamped with its step's time, step / sample_rate (:mod:`riac_msgs_py.stepping`),
     so consecutive steps of one topic differ by the sample period (to the nanosecond of the stamp).
+
+    Raises
+    ------
+    BagError
+        If no loop topic has two messages of different stamps.
     """
     stamps: dict[str, list[int]] = {}
-    for topic, msgtype, _, raw in messages:
+    for topic, msgtype, timestamp, raw in messages:
         if msgtype == 'sensor_msgs/msg/JointState':
-            sec, nanosec = _STAMP.unpack_from(raw, 4)
-            stamps.setdefault(topic, []).append(sec * 1_000_000_000 + nanosec)
+            try:
+                stamps.setdefault(topic, []).append(_stamp_ns(raw))
+            except struct.error as exc:
+                raise BagError(f'{path}: a {topic} message logged at {timestamp} ns does not decode ({exc})') from exc
     steps = [[b - a for a, b in itertools.pairwise(s) if b > a] for s in stamps.values()]
     periods = [min(d) for d in steps if d]
     if not periods:
-        raise ValueError(f'{path}: no {METADATA} and too few loop messages to tell the sample rate')
+        raise BagError(f'{path}: no {METADATA} and too few loop messages to tell the sample rate')
     return float(round(1e9 / min(periods)))
 
 
-def log_times(path: Path, topic: str) -> NDArray[np.int64]:
+def log_times(path: BagPath, topic: str) -> NDArray[np.int64]:
     """The log times (ns) at which the recorder received each message of ``topic``, in bag order.
 
     The recorder stamps each message with ``time.time_ns()`` on arrival, so the span of these times
@@ -452,6 +577,7 @@ def log_times(path: Path, topic: str) -> NDArray[np.int64]:
     KeyError
         If the bag has no message of topic ``topic`` (``/desired`` or ``desired``).
     """
+    path = bag_directory(path)
     key = topic if topic.startswith('/') else f'/{topic}'
     times = np.fromiter((message.log_time for message in _messages(path, {key}, bag_is_complete(path))), dtype=np.int64)
     if times.shape[0] == 0:

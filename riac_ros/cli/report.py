@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
+from typing import Any
 
 from riac_ros.cli.common import add_json_argument, add_out_argument, emit
 
@@ -12,30 +14,60 @@ HELP = 'recompute the error indices and plots of a run from its bag alone'
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``riac report``."""
-    parser.add_argument('bag', type=Path, metavar='BAG', help='a bag directory written by riac run')
+    parser.add_argument(
+        'bag', type=Path, metavar='BAG', help='a bag directory written by riac run (or the .mcap file in it)'
+    )
     add_out_argument(parser)
     add_json_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Read, summarize, plot."""
+    """Read, summarize, plot; the summary is printed also when the plots cannot be written (then exit 2)."""
+    from riac_msgs_py.bag import bag_directory
     from riac_ros.run.bag_history import history_from_bag, status_summary
-    from riac_ros.run.plots import plot_run
+    from riac_ros.run.plots import PlotError, plot_run, plots_skipped
     from riac_ros.run.summary import summarize
 
-    history, status = history_from_bag(args.bag)
+    bag = bag_directory(args.bag)
+    history, status = history_from_bag(bag)
     summary = summarize(history)
     summary.update(status_summary(status))
-    summary['bag'] = str(args.bag)
+    summary['bag'] = str(bag)
     summary['bag_recovered'] = history.bag_recovered
-    out = args.out or args.bag.parent / f'{args.bag.name}_report'
-    summary['plots'] = [str(p) for p in plot_run(history, None, out)]
-    recovered = ' (recovered from a truncated bag: its recorder did not close it)' if history.bag_recovered else ''
-    text = (
-        f'{args.bag}: {summary["steps"]} steps at {history.sample_rate:g} Hz{recovered}\n'
-        f'J1 {summary["J1"]:.4f}  J2 {summary["J2"]:.4f}  J3 {1e3 * summary["J3"]:.4f} mm  '
-        f'delay {summary["delay_ms"]:.2f} ms  saturated steps {summary["saturated_steps"]}\n'
-        f'plots: {out}'
-    )
-    emit(args, summary, text)
+    summary['sample_rate'] = history.sample_rate
+    out = args.out or bag.parent / f'{bag.name}_report'
+    summary['plots_skipped'] = plots_skipped(history)
+    plot_error: PlotError | None = None
+    try:
+        plots = plot_run(history, None, out, note=lambda _why: None)  # the text and the JSON say why
+    except PlotError as exc:
+        plot_error, plots = exc, exc.written
+        summary['plots_error'] = str(exc)
+    summary['plots'] = [str(p) for p in plots]
+    emit(args, summary, _text(summary, out))
+    if plot_error is not None:
+        print(f'riac {args.command}: error: {plot_error}', file=sys.stderr)
+        return 2
     return 0
+
+
+def _text(summary: dict[str, Any], out: Path) -> str:
+    """The report as ``riac report`` prints it without ``--json``."""
+    from riac_ros.run.bag_history import fault_line
+
+    recovered = ' (recovered from a truncated bag: its recorder did not close it)' if summary['bag_recovered'] else ''
+    lines = [
+        f'{summary["bag"]}: {summary["steps"]} steps at {summary["sample_rate"]:g} Hz{recovered}',
+        f'J1 {summary["J1"]:.4f}  J2 {summary["J2"]:.4f}  J3 {1e3 * summary["J3"]:.4f} mm  '
+        f'delay {summary["delay_ms"]:.2f} ms  saturated steps {summary["saturated_steps"]}',
+    ]
+    fault = fault_line(summary)
+    if fault is not None:
+        lines.append(fault)
+    if summary['plots_skipped']:
+        lines.append(f'plots: none ({summary["plots_skipped"]})')
+    elif 'plots_error' in summary:
+        lines.append(f'plots: {len(summary["plots"])} written to {out} before an error (below)')
+    else:
+        lines.append(f'plots: {out}')
+    return '\n'.join(lines)

@@ -3,21 +3,14 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from riac_msgs_py.bag import SAMPLE_RATE_KEY, RunBag, TopicSeries, read_run_bag
-from riac_msgs_py.errors import RiacError
+from riac_msgs_py.bag import SAMPLE_RATE_KEY, BagError, BagPath, RunBag, TopicSeries, read_run_bag
 from riac_msgs_py.status import LATENCY_KEYS, PACING_NODE, SATURATED_PREFIX, NodeName, StatusKey, is_fault
 from riac_msgs_py.topics import JOINT_NAMES, Topic
 from riac_ros.run.summary import RunHistory
-
-
-class BagError(RiacError, ValueError):
-    """A bag that is not a complete record of a run."""
-
 
 #: The keys :func:`last_status` adds to a node's values: its status level and its message.
 LEVEL, MESSAGE = 'level', 'message'
@@ -27,9 +20,9 @@ def sample_rate_of(run: RunBag) -> float:
     """The run's sample rate: from the bag's metadata, else from the stamps of ``desired``."""
     if SAMPLE_RATE_KEY in run.custom_data:
         return float(run.custom_data[SAMPLE_RATE_KEY])
-    desired = run[Topic.DESIRED.value]
+    desired = _series(run, Topic.DESIRED)
     if desired.step.shape[0] < 2:
-        raise ValueError(f'{run.path}: too few desired messages to tell the sample rate')
+        raise BagError(f'{run.path}: too few desired messages to tell the sample rate')
     span_s = (desired.stamp_ns[-1] - desired.stamp_ns[0]) / 1e9
     return float(round((desired.step[-1] - desired.step[0]) / span_s, 6))
 
@@ -56,7 +49,7 @@ def _series(run: RunBag, topic: Topic) -> TopicSeries:
         return TopicSeries(topic.value, np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), empty, empty, empty)
 
 
-def history_from_bag(path: Path) -> tuple[RunHistory, dict[str, dict[str, str]]]:
+def history_from_bag(path: BagPath) -> tuple[RunHistory, dict[str, dict[str, str]]]:
     """The histories of every step that all loop topics hold, and each node's last status.
 
     A topic a faulted run never carried counts as holding no step. A truncated bag (its recorder
@@ -64,10 +57,14 @@ def history_from_bag(path: Path) -> tuple[RunHistory, dict[str, dict[str, str]]]
 
     Raises
     ------
+    FileNotFoundError
+        If ``path`` holds no bag.
     BagError
-        If a loop topic has a gap or a repeated step (the bag is then not a complete record).
+        If the bag is damaged (:func:`riac_msgs_py.bag.read_run_bag`), or a loop topic has a gap or a
+        repeated step (the bag is then not a complete record).
     """
     run = read_run_bag(path)
+    path = run.path
     rate = sample_rate_of(run)
     topics = {
         topic: _ordered(_series(run, topic))
@@ -146,3 +143,9 @@ def status_summary(status: dict[str, dict[str, str]]) -> dict[str, Any]:
         'node_step_cost_us': {node: number(v, StatusKey.P50_US) for node, v in status.items() if node != PACING_NODE},
         'fault': '; '.join(f'{node}: {text}' for node, text in faults.items()) or None,
     }
+
+
+def fault_line(summary: dict[str, Any]) -> str | None:
+    """The line that tells a run's fault (``FAULT: node: cause; ...``), as ``riac run`` prints it; None without one."""
+    fault = summary.get('fault')
+    return f'FAULT: {fault}' if fault else None
