@@ -76,3 +76,25 @@ def test_a_bag_too_big_for_its_disk_leaves_nothing_behind(
     assert code == 2
     assert 'MiB free' in capsys.readouterr().err
     assert not out.exists()  # a second try, with space, is not refused as an existing --out
+
+
+def test_a_full_disk_while_plotting_still_prints_the_runs_numbers(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import errno
+    import os
+
+    import matplotlib.figure
+
+    def full(_figure: object, fname: object, **_kwargs: object) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(fname))
+
+    monkeypatch.setattr(matplotlib.figure.Figure, 'savefig', full)
+    out = tmp_path / 'out'
+    code = main(['run', '--engine', 'offline', '--duration', '0.5', '--out', str(out)])
+    captured = capsys.readouterr()
+    assert code == 2
+    assert 'the disk is full' in captured.err
+    assert 'Traceback' not in captured.err
+    assert captured.out.splitlines()[1].startswith('J1 ')
+    assert (out / 'summary.json').is_file()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,7 @@ from riac_ros.cli.common import (
     progress,
     to_jsonable,
 )
+from riac_ros.run.bag_history import fault_line
 from riac_ros.run.options import ActuatorKind, DamperMode, RunOptions, run_parameters
 from riac_ros.run.ros_run import (
     RUN_NODES,
@@ -125,11 +127,20 @@ def run(args: argparse.Namespace) -> int:
     summary = summarize(history, reference)
     summary.update(extra)
     (out / 'summary.json').write_text(json.dumps(to_jsonable(summary), indent=2, sort_keys=True) + '\n')
+    plot_error = None
     if not args.no_plots:
-        from riac_ros.run.plots import plot_run
+        from riac_ros.run.plots import PlotError, plot_run
 
-        summary['plots'] = [str(p) for p in plot_run(history, reference, out)]
+        try:
+            plots = plot_run(history, reference, out)
+        except PlotError as exc:  # a full disk: the numbers are printed all the same (summary.json holds them)
+            plot_error, plots = exc, exc.written
+            summary['plots_error'] = str(exc)
+        summary['plots'] = [str(p) for p in plots]
     emit(args, summary, _text(summary))
+    if plot_error is not None:
+        print(f'riac run: error: {plot_error}', file=sys.stderr)
+        return 2
     return 1 if summary.get('fault') else 0
 
 
@@ -196,7 +207,8 @@ def _text(summary: dict[str, Any]) -> str:
         lines.append(f'bag: {summary["bag"]}')
     for exceeded in summary.get('preflight_exceeded', ()):
         lines.append(f'allowed saturation: {exceeded}')
-    if summary.get('fault'):
-        lines.append(f'FAULT: {summary["fault"]}')
+    fault = fault_line(summary)
+    if fault is not None:
+        lines.append(fault)
     lines.append(f'output: {summary["out"]}')
     return '\n'.join(lines)
