@@ -158,6 +158,11 @@ BAD_INPUT = (
     'exceeds the actuator: peak velocity 1.112 m/s exceeds actuator.limits.velocity = 0.09 m/s '
     '(setup_a.yaml) by 1136 %. Lower the scale or the duration, or give --allow-saturation to run through '
     'it` |',
+    '| misspelt `/**` key | `sampel_rate: 2048.0` under `/**` | `FILE: /**.sampel_rate = 2048.0 (unknown '
+    'key): expected a key that one of the nodes declares; did you mean sample_rate?` |',
+    '| namespaced section | `/rig1/actuator:` in a `--params` file | `FILE: section rig1/actuator (addresses '
+    'no node of this run): expected a section of a node in the root namespace, where riac run starts its '
+    'nodes: actuator or /**/actuator` |',
 )
 
 
