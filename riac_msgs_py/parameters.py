@@ -23,7 +23,7 @@ import copy
 import difflib
 import math
 import re
-from collections.abc import Collection, Iterable, Mapping, Sequence
+from collections.abc import Collection, Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -66,8 +66,22 @@ class _ParameterLoader(yaml.SafeLoader):
     """PyYAML's safe loader, reading numbers as ROS 2 does.
 
     PyYAML follows YAML 1.1, where ``1.0e9`` and ``1e9`` (no sign in the exponent) are strings;
-    ROS 2's parameter parser reads them as doubles. So does this loader.
+    ROS 2's parameter parser reads them as doubles. So does this loader. A key given twice in one
+    mapping is refused (YAML requires keys to be unique; PyYAML would keep the last silently).
     """
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: dict[Any, yaml.Node] = {}
+        for key_node, _value_node in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if isinstance(key, Hashable) and key in seen:
+                first = seen[key].start_mark.line + 1
+                raise yaml.constructor.ConstructorError(
+                    None, None, f'key {key!r} given twice (first on line {first})', key_node.start_mark
+                )
+            if isinstance(key, Hashable):
+                seen[key] = key_node
+        return super().construct_mapping(node, deep=deep)
 
 
 _ParameterLoader.add_implicit_resolver(
@@ -389,8 +403,13 @@ def _parse_yaml(path: Path, size: int) -> Any:
             return None
         _check_expansion(node, source)
         return loader.construct_document(node)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark
+        where = 'the document' if mark is None else f'line {mark.line + 1}, column {mark.column + 1}'
+        problem = ' '.join(part for part in (exc.context, exc.problem) if part)
+        raise ParameterFileError(source, where, '-', 'valid YAML', problem) from None
     except yaml.YAMLError as exc:
-        raise ParameterError(source, '-', '-', '-', 'valid YAML', str(exc)) from exc
+        raise ParameterFileError(source, 'the document', '-', 'valid YAML', str(exc)) from None
     except RecursionError:
         raise ParameterFileError(source, 'the document', '-', f'at most {MAX_DEPTH} levels of nesting') from None
     finally:

@@ -200,3 +200,24 @@ def test_a_file_read_again_is_the_same_and_a_changed_file_is_read_anew(tmp_path:
     for _ in range(2):
         with pytest.raises(ParameterError, match='UTF-8'):
             load_parameter_files([path])
+
+
+def test_a_yaml_syntax_error_is_one_line_with_its_line_and_column(tmp_path: Path) -> None:
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('/**:\n  ros__parameters:\n    seed: [1,\n')
+    with pytest.raises(ParameterError) as caught:
+        load_parameter_files([bad])
+    message = str(caught.value)
+    assert message.startswith(f'{bad}: line 4, column 1 (')
+    assert message.endswith('expected valid YAML')
+    assert '\n' not in message
+    assert '-.-' not in message
+
+
+def test_a_key_given_twice_is_refused_naming_both_lines(tmp_path: Path) -> None:
+    twice = tmp_path / 'twice.yaml'
+    twice.write_text('/**:\n  ros__parameters:\n    seed: 1\n    sample_rate: 1024.0\n    seed: 2\n')
+    with pytest.raises(
+        ParameterError, match=r"twice\.yaml: line 5, column 5 \(key 'seed' given twice \(first on line 3\)\)"
+    ):
+        load_parameter_files([twice])
