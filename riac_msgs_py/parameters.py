@@ -62,6 +62,10 @@ _DOCUMENTS: dict[tuple[str, int, int, int], Any] = {}
 _DOCUMENTS_KEPT = 64
 
 
+#: The range of a ROS 2 integer parameter (int64).
+INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+
+
 class _ParameterLoader(yaml.SafeLoader):
     """PyYAML's safe loader, reading numbers as ROS 2 does.
 
@@ -206,6 +210,8 @@ class Param:
         number = cast(value)
         if not math.isfinite(number):
             raise fail('not finite')
+        if cast is int and not INT64_MIN <= number <= INT64_MAX:
+            raise fail('past the 64-bit range of a ROS 2 integer parameter')
         if self.low is not None and number < self.low:
             raise fail()
         if self.high is not None and number > self.high:

@@ -221,3 +221,14 @@ def test_a_key_given_twice_is_refused_naming_both_lines(tmp_path: Path) -> None:
         ParameterError, match=r"twice\.yaml: line 5, column 5 \(key 'seed' given twice \(first on line 3\)\)"
     ):
         load_parameter_files([twice])
+
+
+@pytest.mark.parametrize('seed', [2**63, -(2**63) - 1, 10**20])
+def test_an_integer_past_the_ros_int64_range_is_refused_naming_its_file(tmp_path: Path, seed: int) -> None:
+    big = tmp_path / 'big.yaml'
+    big.write_text(f'/**:\n  ros__parameters:\n    seed: {seed}\n')
+    schema = Schema('numerical_substructure', (Param('seed', 'integer', 0, 'seed'),))
+    with pytest.raises(
+        ParameterError, match=rf'big\.yaml: numerical_substructure\.seed = {seed} \(past the 64-bit range'
+    ):
+        validated(load_parameter_files([big]), schema)
