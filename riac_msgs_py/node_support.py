@@ -14,15 +14,18 @@ import math
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from typing import Any
 
 import rclpy
+import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
@@ -32,9 +35,14 @@ from sensor_msgs.msg import JointState
 from riac_msgs_py.cdr import JointStateEncoder, JointStateValues, decode_joint_state
 from riac_msgs_py.errors import ParameterError
 from riac_msgs_py.messages import status_message, status_values
-from riac_msgs_py.parameters import Schema
+from riac_msgs_py.parameters import Schema, load_parameter_files
 from riac_msgs_py.qos import loop_qos, status_qos
-from riac_msgs_py.ros_parameters import declare_schema, params_files_from_args, ros_arguments
+from riac_msgs_py.ros_parameters import (
+    declare_schema,
+    param_overrides_from_args,
+    params_files_from_args,
+    ros_arguments,
+)
 from riac_msgs_py.runtime_parameters import TimingMode, input_timeout, with_runtime
 from riac_msgs_py.status import (
     PACING_NODE,
@@ -249,16 +257,35 @@ def spin_until_finished(
     return True
 
 
-def run_node(factory: Callable[[Sequence[str], Sequence[str]], RiacNode], args: Sequence[str] | None = None) -> int:
+def run_node(
+    factory: Callable[[Sequence[str], Sequence[str]], RiacNode],
+    args: Sequence[str] | None = None,
+    program: str | None = None,
+) -> int:
     """``main()`` of a node started alone (``ros2 run riac_ros <node> --ros-args --params-file F``).
 
     SIGTERM and SIGINT fault the node (:class:`riac_msgs_py.stop_signals.StopSignals`), so an
     actuator ramps to its safe position before the process ends. Returns the exit code: 0 after a
-    clean run or a stop by signal, 1 after a fault, 2 for bad parameters.
+    clean run or a stop by signal, 1 after a fault, 2 for bad parameters or arguments, reported as
+    one line ``PROGRAM: error: ...`` on stderr (``program``, default: the name the process was
+    started by) that names the file, the key or the address.
+
+    The ``--params-file`` files and ``-p`` rules are checked (:func:`start_error`) before rcl reads
+    them: rcl refuses a missing file or bad YAML with an exception that names neither line nor cause.
     """
     argv = list(sys.argv if args is None else args)
+    prog = program or _program_name(argv)
+    refused = start_error(argv)
+    if refused is not None:
+        print(f'{prog}: error: {refused}', file=sys.stderr)
+        return 2
     stop = StopSignals().install()
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.RCLError as exc:  # what rcl refuses beyond start_error's checks (a --ros-args rule, ROS_DOMAIN_ID)
+        stop.restore()
+        print(f'{prog}: error: {_one_line(str(exc))}', file=sys.stderr)
+        return 2
     node: RiacNode | None = None
     try:
         node = factory(params_files_from_args(argv), ros_arguments(argv))
@@ -267,7 +294,7 @@ def run_node(factory: Callable[[Sequence[str], Sequence[str]], RiacNode], args: 
         executor.add_node(node)
         spin_until_finished(executor, [node], stop=stop)
     except ParameterError as exc:
-        print(f'error: {exc}', file=sys.stderr)
+        print(f'{prog}: error: {_one_line(str(exc))}', file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -278,6 +305,50 @@ def run_node(factory: Callable[[Sequence[str], Sequence[str]], RiacNode], args: 
             node.destroy_node()
         rclpy.try_shutdown()
     return 1 if node is not None and node.fault and node.fault != stop.cause else 0
+
+
+def start_error(argv: Sequence[str]) -> str | None:
+    """Why rcl would refuse the ``--ros-args`` of ``argv``, as one line naming the file; None if it would not.
+
+    Every ``--params-file`` must be a readable file (rcl takes the path as given: no bundled name)
+    that :func:`riac_msgs_py.parameters.load_parameter_files` reads (the YAML, its layout and its
+    sections, as ``riac run`` checks them), and every ``-p`` rule of the form ``key:=value``.
+    """
+    files = params_files_from_args(argv)
+    for name in files:
+        path = Path(name)
+        if not path.exists():
+            return f'{name}: no such file (--params-file)'
+        if not path.is_file():
+            return f'{name}: not a file (--params-file expects a parameter YAML file)'
+        try:
+            with path.open('rb'):
+                pass
+        except OSError as exc:
+            return f'{name}: cannot be read: {exc.strerror or exc}'
+    try:
+        load_parameter_files(files)
+        param_overrides_from_args(argv)
+    except ParameterError as exc:
+        cause = exc.__cause__
+        if isinstance(cause, yaml.MarkedYAMLError) and cause.problem_mark is not None:
+            mark, begun = cause.problem_mark, cause.context_mark
+            context = f' ({cause.context} at line {begun.line + 1})' if cause.context and begun is not None else ''
+            where = f'line {mark.line + 1}, column {mark.column + 1}'
+            return f'{exc.source}: not valid YAML at {where}: {cause.problem}{context}'
+        return _one_line(str(exc))
+    return None
+
+
+def _program_name(argv: Sequence[str]) -> str:
+    """The name the process was started by (``riac-recorder``, ``recorder``); ``riac node`` when there is none."""
+    name = Path(argv[0]).name if argv else ''
+    return name if name and not name.startswith('-') else 'riac node'
+
+
+def _one_line(text: str) -> str:
+    """``text`` on one line (a message quoting YAML spans several)."""
+    return ' '.join(line.strip() for line in text.splitlines() if line.strip())
 
 
 #: The values a node takes from a loop message (its decoded step and arrays).

@@ -24,6 +24,7 @@ The run's key comes from the file ``bridge.key_file`` names; it is never logged 
 
 from __future__ import annotations
 
+import errno
 import select
 import socket
 import threading
@@ -51,6 +52,7 @@ from actuator_sim.bridge.protocol import (
 )
 from actuator_sim.interlocks import Interlock
 from riac_msgs_py.config import SampleRateSetting, setting
+from riac_msgs_py.errors import ParameterError
 from riac_msgs_py.runtime_parameters import TimingModeSetting
 
 
@@ -220,6 +222,21 @@ class BridgeLinkConfig(SampleRateSetting, TimingModeSetting):
             raise self.error(key, 'an IPv4 address or a host name that resolves', str(exc)) from exc
 
 
+def bind_error(config: BridgeLinkConfig, exc: OSError) -> ParameterError:
+    """Why the bridge's own address cannot be bound, naming the address and the key that sets it.
+
+    An address not of this machine (``EADDRNOTAVAIL``) is ``bridge.bind_host``'s; a port in use or
+    not allowed (``EADDRINUSE``, ``EACCES``) and anything else is ``bridge.bind_port``'s.
+    """
+    host, port = config.bind
+    reason = f'cannot bind {host}:{port}: {exc.strerror or exc}'
+    if exc.errno == errno.EADDRNOTAVAIL:
+        return config.error('bridge.bind_host', 'an address of this machine, on the interface to the target', reason)
+    return config.error(
+        'bridge.bind_port', f'a UDP port free on {host} (bridge.bind_host), or 0 for any free port', reason
+    )
+
+
 #: The ``bridge.*`` parameters, for the bridge node's schema.
 BRIDGE_PARAMS = BridgeLinkConfig.declared_params()
 
@@ -230,6 +247,12 @@ class BridgeLink:
     Parameters
     ----------
     config : BridgeLinkConfig
+
+    Raises
+    ------
+    ParameterError
+        When the key file cannot be read, or the bridge's own address cannot be bound
+        (:func:`bind_error`: naming the address and ``bridge.bind_port`` or ``bridge.bind_host``).
 
     Attributes
     ----------
@@ -261,9 +284,9 @@ class BridgeLink:
         self._socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._socket.bind(config.bind)
-        except OSError:
+        except OSError as exc:
             self._socket.close()
-            raise
+            raise bind_error(config, exc) from exc
         self._socket.setblocking(False)
         self.stats = self.receiver.stats
         self.latest = self.receiver.packet

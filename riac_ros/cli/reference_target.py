@@ -22,6 +22,8 @@ from actuator_sim.rig import SimulatedRig
 from riac_msgs_py.errors import ParameterError
 from riac_msgs_py.parameters import load_parameter_files
 
+#: The program's name, in its messages.
+PROG = 'riac-reference-target'
 #: The signals that end the serving cleanly.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
@@ -30,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The options of ``riac-reference-target``."""
     defaults = PredictorConfig()
     parser = argparse.ArgumentParser(
-        prog='riac-reference-target',
+        prog=PROG,
         description=ReferenceTarget.__doc__.split('\n\n')[0] if ReferenceTarget.__doc__ else None,
     )
     parser.add_argument('--params', nargs='+', default=[], metavar='FILE', help='parameter files (actuator, mr_damper)')
@@ -69,6 +71,10 @@ def main(args: Sequence[str] | None = None) -> int:
             options.predict_order, options.predict_ticks, options.hold_ticks, options.correct_ticks
         )
         rig = SimulatedRig.from_parameters(load_parameter_files(options.params), damper=not options.no_damper)
+    except (ParameterError, ValueError, OSError) as exc:
+        print(f'{PROG}: error: {exc}', file=sys.stderr)
+        return 2
+    try:
         target = ReferenceTarget(
             rig,
             key=key,
@@ -83,8 +89,13 @@ def main(args: Sequence[str] | None = None) -> int:
             command_rate=options.command_rate,
             log_path=options.log,
         )
-    except (ParameterError, ValueError, FileNotFoundError, OSError) as exc:
-        print(f'error: {exc}', file=sys.stderr)
+    except OSError as exc:
+        # Binding the socket fails without a file name; opening the log (--log) fails with one.
+        where = f'--bind {bind[0]}:{bind[1]}: cannot bind' if exc.filename is None else '--log'
+        print(f'{PROG}: error: {where}: {exc}', file=sys.stderr)
+        return 2
+    except (ParameterError, ValueError) as exc:
+        print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 2
 
     def stop(_signum: int, _frame: FrameType | None) -> None:
