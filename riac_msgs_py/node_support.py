@@ -18,7 +18,6 @@ from pathlib import Path
 from typing import Any
 
 import rclpy
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.callback_groups import CallbackGroup
 from rclpy.clock import Clock, ClockType
@@ -330,12 +329,6 @@ def start_error(argv: Sequence[str]) -> str | None:
         load_parameter_files(files)
         param_overrides_from_args(argv)
     except ParameterError as exc:
-        cause = exc.__cause__
-        if isinstance(cause, yaml.MarkedYAMLError) and cause.problem_mark is not None:
-            mark, begun = cause.problem_mark, cause.context_mark
-            context = f' ({cause.context} at line {begun.line + 1})' if cause.context and begun is not None else ''
-            where = f'line {mark.line + 1}, column {mark.column + 1}'
-            return f'{exc.source}: not valid YAML at {where}: {cause.problem}{context}'
         return _one_line(str(exc))
     return None
 

@@ -412,8 +412,9 @@ def _parse_yaml(path: Path, size: int) -> Any:
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark
         where = 'the document' if mark is None else f'line {mark.line + 1}, column {mark.column + 1}'
-        problem = ' '.join(part for part in (exc.context, exc.problem) if part)
-        raise ParameterFileError(source, where, '-', 'valid YAML', problem) from None
+        begun = exc.context_mark
+        context = f'; {exc.context} at line {begun.line + 1}' if exc.context and begun is not None else ''
+        raise ParameterFileError(source, where, '-', 'valid YAML', f'{exc.problem}{context}') from None
     except yaml.YAMLError as exc:
         raise ParameterFileError(source, 'the document', '-', 'valid YAML', str(exc)) from None
     except RecursionError:

@@ -83,7 +83,7 @@ def test_a_params_file_that_is_not_yaml_is_named_with_its_line(executable: str, 
     bad = tmp_path / 'bad_syntax.yaml'
     bad.write_text(BAD_YAML)
     done = node(executable, '--params-file', str(bad), cwd=tmp_path)
-    assert_refused(done, executable, str(bad), 'not valid YAML at line 4')
+    assert_refused(done, executable, str(bad), 'line 4, column', 'expected valid YAML')
 
 
 def test_a_directory_as_params_file_is_named(tmp_path: Path) -> None:
