@@ -34,7 +34,7 @@ from sensor_msgs.msg import JointState
 from riac_msgs_py.cdr import JointStateEncoder, JointStateValues, decode_joint_state
 from riac_msgs_py.errors import ParameterError
 from riac_msgs_py.messages import status_message, status_values
-from riac_msgs_py.parameters import Schema, load_parameter_files
+from riac_msgs_py.parameters import Schema, Sourced, load_parameter_files, node_values
 from riac_msgs_py.qos import loop_qos, status_qos
 from riac_msgs_py.ros_parameters import (
     declare_schema,
@@ -93,6 +93,7 @@ class RiacNode(Node):
             use_global_arguments=cli_args is None,
         )
         self.kind = NodeName(name)
+        self.params_files = tuple(params_files)
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         args = list(cli_args) if cli_args is not None else ['--ros-args', *_params_file_args(params_files)]
         self.values: dict[str, Any] = declare_schema(self, with_runtime(schema), args)
@@ -111,6 +112,20 @@ class RiacNode(Node):
         self._status_subscription = self.create_subscription(
             DiagnosticArray, Topic.STATUS.value, self.status_callback, status_qos()
         )
+
+    def sourced(self, keys: Sequence[str]) -> dict[str, Any]:
+        """:attr:`values` with ``keys`` as :class:`Sourced` from the parameter file that set them, where one did.
+
+        The node's values are plain; an error found later (a port in use, a bag that cannot be
+        made) then names the file of the value at fault.
+        """
+        entries = node_values(load_parameter_files(self.params_files), self.get_name(), self.get_namespace())
+        out = dict(self.values)
+        for key in keys:
+            entry = entries.get(key)
+            if entry is not None and entry.value == self.values[key]:
+                out[key] = Sourced(self.values[key], entry.source)
+        return out
 
     def create_timer(
         self,

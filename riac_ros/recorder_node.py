@@ -34,9 +34,10 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from sensor_msgs.msg import JointState
 
 from riac_msgs_py.bag import FLUSH_PERIOD, SAMPLE_RATE_KEY, BagWriter
+from riac_msgs_py.errors import ParameterError
 from riac_msgs_py.messages import status_values
 from riac_msgs_py.node_support import ACK_TIMEOUT, RiacNode, run_node
-from riac_msgs_py.parameters import Param, Schema
+from riac_msgs_py.parameters import Param, Schema, Sourced
 from riac_msgs_py.qos import loop_qos, status_qos
 from riac_msgs_py.status import COUNT_PREFIX, TRUE, NodeName, StatusKey, StatusText, run_of
 from riac_msgs_py.topics import LOOP_TOPICS, MESSAGE_TYPES, Topic
@@ -130,7 +131,18 @@ class RecorderNode(RiacNode):
         qos = loop_qos()
         offered = {name: [bag_qos(qos)] for name in topics}
         offered[self.status_name] = [bag_qos(status_qos())]
-        self.writer = BagWriter(self.path, topics, {SAMPLE_RATE_KEY: repr(self.sample_rate)}, qos=offered)
+        try:
+            self.writer = BagWriter(self.path, topics, {SAMPLE_RATE_KEY: repr(self.sample_rate)}, qos=offered)
+        except OSError as exc:  # before any message: a bag that cannot be made is a bad bag.path
+            path = self.sourced(['bag.path'])['bag.path']
+            raise ParameterError(
+                path.source if isinstance(path, Sourced) else 'the command line or the default',
+                self.get_name(),
+                'bag.path',
+                str(self.path),
+                'a new directory that can be made',
+                exc.strerror or str(exc),
+            ) from None
         self.faults: list[str] = []
         self.write_error: OSError | None = None
         self._closing = False

@@ -158,3 +158,12 @@ def test_the_reference_target_names_a_log_it_cannot_open(tmp_path: Path) -> None
     command += ['--log', str(log)]
     done = run(command, tmp_path)
     assert_refused(done, 'riac-reference-target', '--log', str(log))
+
+
+def test_a_bag_path_that_cannot_be_made_is_named_with_its_file(tmp_path: Path) -> None:
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')
+    params = tmp_path / 'recorder.yaml'
+    params.write_text(f'recorder:\n  ros__parameters:\n    bag:\n      path: {blocker}/bag\n')
+    done = node('riac-recorder', '--params-file', str(params), cwd=tmp_path)
+    assert_refused(done, 'riac-recorder', str(params), 'recorder.bag.path', 'expected a new directory that can be made')

@@ -25,8 +25,7 @@ included, is published on ``applied`` with the target's latest measurement.
 from __future__ import annotations
 
 import threading
-from collections.abc import Mapping, Sequence
-from typing import Any
+from collections.abc import Sequence
 
 from sensor_msgs.msg import JointState
 
@@ -36,7 +35,7 @@ from actuator_sim.bridge.protocol import COUNTER_NAMES, TargetStatus
 from actuator_sim.interlocks import END_OF_RUN, INTERLOCK_PARAMS, Interlock, InterlockConfig
 from riac_msgs_py.cdr import JointStateEncoder, JointStateValues
 from riac_msgs_py.node_support import AppliedPublisher, SteppedNode, check_finite, run_node
-from riac_msgs_py.parameters import Param, Schema, Sourced, load_parameter_files, node_values
+from riac_msgs_py.parameters import Param, Schema
 from riac_msgs_py.qos import loop_qos
 from riac_msgs_py.status import NodeName, StatusKey
 from riac_msgs_py.topics import JOINT_NAMES, Topic
@@ -72,22 +71,6 @@ def _measured_force(message: JointStateValues) -> tuple[float, ...]:
 BIND_KEYS = ('bridge.bind_host', 'bridge.bind_port')
 
 
-def _with_bind_sources(
-    values: Mapping[str, Any], params_files: Sequence[str], node: str, namespace: str
-) -> dict[str, Any]:
-    """``values`` with :data:`BIND_KEYS` as :class:`Sourced` from the parameter file that set them, if one did.
-
-    The node's values are plain; without this a port in use would be refused naming no file.
-    """
-    entries = node_values(load_parameter_files(params_files), node, namespace)
-    out = dict(values)
-    for key in BIND_KEYS:
-        entry = entries.get(key)
-        if entry is not None and entry.value == values[key]:
-            out[key] = Sourced(values[key], entry.source)
-    return out
-
-
 class BridgeNode(SteppedNode):
     """Drive a real-time target over :class:`actuator_sim.bridge.link.BridgeLink` on the loop topics.
 
@@ -103,8 +86,7 @@ class BridgeNode(SteppedNode):
     def __init__(self, params_files: Sequence[str], cli_args: Sequence[str] | None = None, *, name: str = NODE) -> None:
         super().__init__(name, bridge_schema(name), params_files, cli_args)
         self.interlock = Interlock(InterlockConfig.from_values(self.values, node=name))
-        sourced = _with_bind_sources(self.values, params_files, self.get_name(), self.get_namespace())
-        self.link = BridgeLink(BridgeLinkConfig.from_values(sourced, node=name))
+        self.link = BridgeLink(BridgeLinkConfig.from_values(self.sourced(BIND_KEYS), node=name))
         self.force_from_target = self.values['bridge.force_source'] == 'target'
         self.f_e = 0.0
         self._last_measured: tuple[int, float] | None = None
