@@ -245,6 +245,25 @@ def test_the_bundled_default_runs_pass_the_preflight_check(setup: str) -> None:
     assert checked.steps == 40 * 1024  # the whole El Centro record (40 s) at 1024 Hz
 
 
+def offline_run(extra: Path, out: Path, *options: str) -> int:
+    """``riac run`` of 0.1 s, offline, on setup A with ``extra`` laid over it; its exit code."""
+    return main(
+        [
+            'run',
+            '--engine',
+            'offline',
+            '--params',
+            'setup_a',
+            str(extra),
+            '--duration',
+            '0.1',
+            '--out',
+            str(out),
+            *options,
+        ]
+    )
+
+
 @pytest.mark.parametrize('section', ['/rig1/actuator', 'rig1/actuator', '/rig1/*'])
 def test_riac_run_refuses_a_section_that_addresses_no_node_of_its_root_namespace(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], section: str
@@ -266,24 +285,7 @@ def test_riac_run_takes_a_section_of_any_namespace_that_reaches_its_node(tmp_pat
     extra = tmp_path / 'wildcards.yaml'
     extra.write_text('/**/actuator:\n  ros__parameters:\n    lvdt:\n      bits: 16\n')
     out = tmp_path / 'out'
-    assert (
-        main(
-            [
-                'run',
-                '--engine',
-                'offline',
-                '--params',
-                'setup_a',
-                str(extra),
-                '--duration',
-                '0.1',
-                '--no-plots',
-                '--out',
-                str(out),
-            ]
-        )
-        == 0
-    )
+    assert offline_run(extra, out, '--no-plots') == 0
 
 
 @pytest.mark.parametrize('engine', ['offline', 'ros'])
@@ -318,19 +320,6 @@ def test_the_offline_engine_refuses_the_runtime_values_a_node_would(
     pytest.importorskip('rclpy')  # the nodes' schemas
     extra = tmp_path / 'turbo.yaml'
     extra.write_text('/**:\n  ros__parameters:\n    timing:\n      mode: turbo\n')
-    code = main(
-        [
-            'run',
-            '--engine',
-            'offline',
-            '--params',
-            'setup_a',
-            str(extra),
-            '--duration',
-            '0.1',
-            '--out',
-            str(tmp_path / 'o'),
-        ]
-    )
+    code = offline_run(extra, tmp_path / 'o')
     assert code == 2
     assert "timing.mode = 'turbo': expected a string, one of lockstep, realtime" in capsys.readouterr().err
