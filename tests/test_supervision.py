@@ -22,7 +22,8 @@ pytest.importorskip('rclpy')
 
 from riac_msgs_py.bag import read_run_bag
 from riac_msgs_py.errors import RiacError
-from riac_msgs_py.status import NodeName
+from riac_msgs_py.parameters import overlay
+from riac_msgs_py.status import PACING_NODE, NodeName
 from riac_ros.run.domain import DomainLease
 from riac_ros.run.ros_run import RunControl, RunHooks, run_ros
 from riac_ros.studies.fault_campaign import Scenario, campaign_parameters, hooks_for
@@ -237,7 +238,8 @@ def test_full_file_system_mid_run_faults_the_run_and_the_process_lives(
 
 
 def test_a_bag_that_would_not_fit_is_refused_before_the_run(small_filesystem: Path, tmp_path: Path) -> None:
-    parameters = campaign_parameters(('setup_a',), 60.0)
+    # the whole 40 s record and 20 s of free vibration: 61440 steps, about 14 MiB of bag for an 8 MiB file system
+    parameters = overlay(campaign_parameters(('setup_a',), 40.0), PACING_NODE, {'pad': 20.0}, 'test')
     with pytest.raises(RiacError, match=r'bag of 61440 steps needs about .* MiB, and its file system .* MiB free'):
         run_ros(parameters, bag=small_filesystem / 'bag', workdir=tmp_path)
     assert not (small_filesystem / 'bag').exists()

@@ -15,7 +15,7 @@ import argparse
 import sys
 
 from actuator_sim.identification import IdentificationConfig, IdentificationLimitError, identify, response_errors
-from actuator_sim.interlocks import interlock_from_parameters
+from actuator_sim.interlocks import InterlockConfig
 from actuator_sim.rig import SimulatedRig
 from riac_msgs_py.frf import MeasuredFrf, write_frf
 from riac_msgs_py.parameters import format_yaml_section
@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     parameters = parameter_set(args)
     config = IdentificationConfig.from_parameters(parameters)
     rig = SimulatedRig.from_parameters(parameters, damper=config.damper)
-    interlock_from_parameters(parameters)  # the file's interlocks must hold before the rig moves, as for riac run
+    InterlockConfig.from_parameters(parameters)  # the file's interlock values are checked before the rig moves
     progress(
         f'riac identify: BLWN {1e3 * config.amplitude:g} mm RMS to {config.bandwidth:g} Hz for '
         f'{config.duration:g} s, damper {"on" if config.damper else "off"}'
