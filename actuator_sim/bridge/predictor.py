@@ -138,6 +138,7 @@ class CommandPredictor:
         self.config = config
         self._history: deque[tuple[int, float]] = deque(maxlen=config.order + 1)
         self._previous: tuple[int, float] | None = None  # the ramp's command before the newest
+        self._ramp_pushed = False  # a ramp command came (stop_extrapolating, then push)
         self._basis: tuple[tuple[int, float], ...] = ()
         self._last_kind = TickKind.FRESH
         self._offset = 0.0
@@ -147,7 +148,6 @@ class CommandPredictor:
         self.correcting = False
         self.extrapolating = True
         self._settle_step = math.inf
-        self._ramp_newest: tuple[int, float] | None = None
 
     def stop_extrapolating(self, settle_step: float) -> None:
         """From now on hold the newest command (degree 0) and slew onto it (see the module docstring).
@@ -171,8 +171,8 @@ class CommandPredictor:
         if newest is not None and step <= newest:
             return False
         if not self.extrapolating:
-            self._previous = self._ramp_newest
-            self._ramp_newest = (step, x_c)
+            self._previous = self._history[-1] if self._ramp_pushed else None
+            self._ramp_pushed = True
         self._history.append((step, x_c))
         return True
 
@@ -234,7 +234,6 @@ class CommandPredictor:
         bound = min(bound, self.config.max_step)
         last = self._output
         c = aim if last is None else min(max(aim, last - bound), last + bound)
-        self._basis, self._last_kind, self._remaining = (newest,), kind, 0
         self.correcting = c != aim
         return self._emit(c, kind)
 
