@@ -127,13 +127,22 @@ class JointStateEncoder:
         if not self.effort:
             if effort:
                 raise struct.error("this encoder's messages carry no effort")
-            return self._layout.pack(
-                ENCAPSULATION, sec, nanosec, len(frame) + 1, frame, self._names, n, *position, n, *velocity, 0
-            )
-        if effort is None:
+            effort = ()
+        elif effort is None:
             effort = self._zeros
         return self._layout.pack(
-            ENCAPSULATION, sec, nanosec, len(frame) + 1, frame, self._names, n, *position, n, *velocity, n, *effort
+            ENCAPSULATION,
+            sec,
+            nanosec,
+            len(frame) + 1,
+            frame,
+            self._names,
+            n,
+            *position,
+            n,
+            *velocity,
+            len(effort),
+            *effort,
         )
 
 
