@@ -25,7 +25,7 @@ def run(args: argparse.Namespace) -> int:
     """Read, summarize, plot; the summary is printed also when the plots cannot be written (then exit 2)."""
     from riac_msgs_py.bag import bag_directory
     from riac_ros.run.bag_history import history_from_bag, status_summary
-    from riac_ros.run.plots import PlotError, plot_run, plots_skipped
+    from riac_ros.run.plots import plot_into_summary, plots_skipped
     from riac_ros.run.summary import summarize
 
     bag = bag_directory(args.bag)
@@ -37,13 +37,7 @@ def run(args: argparse.Namespace) -> int:
     summary['sample_rate'] = history.sample_rate
     out = args.out or bag.parent / f'{bag.name}_report'
     summary['plots_skipped'] = plots_skipped(history)
-    plot_error: PlotError | None = None
-    try:
-        plots = plot_run(history, None, out, note=lambda _why: None)  # the text and the JSON say why
-    except PlotError as exc:
-        plot_error, plots = exc, exc.written
-        summary['plots_error'] = str(exc)
-    summary['plots'] = [str(p) for p in plots]
+    plot_error = plot_into_summary(summary, history, None, out, note=lambda _why: None)  # the text and JSON say why
     emit(args, summary, _text(summary, out))
     if plot_error is not None:
         print(f'riac {args.command}: error: {plot_error}', file=sys.stderr)

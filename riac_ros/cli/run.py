@@ -129,14 +129,10 @@ def run(args: argparse.Namespace) -> int:
     (out / 'summary.json').write_text(json.dumps(to_jsonable(summary), indent=2, sort_keys=True) + '\n')
     plot_error = None
     if not args.no_plots:
-        from riac_ros.run.plots import PlotError, plot_run
+        from riac_ros.run.plots import plot_into_summary
 
-        try:
-            plots = plot_run(history, reference, out)
-        except PlotError as exc:  # a full disk: the numbers are printed all the same (summary.json holds them)
-            plot_error, plots = exc, exc.written
-            summary['plots_error'] = str(exc)
-        summary['plots'] = [str(p) for p in plots]
+        # a full disk: the numbers are printed all the same (summary.json holds them)
+        plot_error = plot_into_summary(summary, history, reference, out)
     emit(args, summary, _text(summary))
     if plot_error is not None:
         print(f'riac run: error: {plot_error}', file=sys.stderr)

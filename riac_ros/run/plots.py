@@ -8,6 +8,7 @@ import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -123,6 +124,29 @@ def plot_run(
     fig.suptitle('MR damper hysteresis')
     paths.append(_save(fig, out / 'hysteresis.png', paths))
     return paths
+
+
+def plot_into_summary(
+    summary: dict[str, Any],
+    history: RunHistory,
+    reference_floors: NDArray[np.float64] | None,
+    out: Path,
+    *,
+    note: Callable[[str], None] = _to_stderr,
+) -> PlotError | None:
+    """:func:`plot_run`, its figures' paths put in ``summary['plots']``; a :class:`PlotError` is returned, not raised.
+
+    With an error (a full disk) the figures written before it are listed and ``summary['plots_error']``
+    says why, so that a command prints the run's numbers before it reports the error.
+    """
+    error = None
+    try:
+        plots = plot_run(history, reference_floors, out, note=note)
+    except PlotError as exc:
+        error, plots = exc, exc.written
+        summary['plots_error'] = str(exc)
+    summary['plots'] = [str(p) for p in plots]
+    return error
 
 
 def _save(fig: plt.Figure, path: Path, written: list[Path]) -> Path:
