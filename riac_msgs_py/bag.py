@@ -28,7 +28,7 @@ from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_typestore
 
 from riac_msgs_py.cdr import JointStateEncoder, decode_joint_state
-from riac_msgs_py.errors import RiacError
+from riac_msgs_py.errors import RiacError, yaml_error_parts
 from riac_msgs_py.mcap_stream import StreamedMessage, stream_messages
 from riac_msgs_py.topics import JOINT_NAMES, RECORDED_TOPICS, Topic, carries_effort, floor_names
 
@@ -437,20 +437,13 @@ def bag_custom_data(path: BagPath) -> dict[str, str] | None:
     except UnicodeDecodeError as exc:
         raise BagError(f'{metadata}: not UTF-8 text (byte {exc.start}): {expected}') from exc
     except yaml.YAMLError as exc:
-        raise BagError(f'{metadata}: not YAML ({_yaml_problem(exc)}): {expected}') from exc
+        where, problem = yaml_error_parts(exc)
+        raise BagError(f'{metadata}: not YAML ({where}: {problem}): {expected}') from exc
     information = document.get('rosbag2_bagfile_information') if isinstance(document, dict) else None
     custom = information.get('custom_data') if isinstance(information, dict) else None
     if not isinstance(information, dict) or not isinstance(custom, dict | None):
         raise BagError(f'{metadata}: {expected}, with custom_data a mapping')
     return {str(key): str(value) for key, value in (custom or {}).items()}
-
-
-def _yaml_problem(exc: yaml.YAMLError) -> str:
-    """A YAML error on one line: its problem and where."""
-    if isinstance(exc, yaml.MarkedYAMLError) and exc.problem_mark is not None:
-        mark = exc.problem_mark
-        return f'{exc.problem} at line {mark.line + 1}, column {mark.column + 1}'
-    return ' '.join(str(exc).split())
 
 
 def _sample_rate(path: Path, value: str) -> float:

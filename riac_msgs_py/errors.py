@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import yaml
+
 
 class RiacError(Exception):
     """Base of every error riac raises on purpose."""
@@ -39,3 +41,16 @@ class DesignError(RiacError, ValueError):
     def __init__(self, key: str, message: str) -> None:
         self.key = key
         super().__init__(f'{key}: {message}')
+
+
+def yaml_error_parts(exc: yaml.YAMLError) -> tuple[str, str]:
+    """Where a YAML error is (``line L, column C``, or ``the document``) and what it is, each on one line.
+
+    The problem of a marked error is given with the construct it was in and where that began
+    (``expected ',' or '}', but got ':'; while parsing a flow mapping at line 3``).
+    """
+    if isinstance(exc, yaml.MarkedYAMLError) and exc.problem_mark is not None:
+        mark, begun = exc.problem_mark, exc.context_mark
+        context = f'; {exc.context} at line {begun.line + 1}' if exc.context and begun is not None else ''
+        return f'line {mark.line + 1}, column {mark.column + 1}', f'{exc.problem}{context}'
+    return 'the document', ' '.join(str(exc).split())

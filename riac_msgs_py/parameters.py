@@ -31,7 +31,7 @@ from typing import Any
 
 import yaml
 
-from riac_msgs_py.errors import ParameterError, ParameterFileError
+from riac_msgs_py.errors import ParameterError, ParameterFileError, yaml_error_parts
 from riac_msgs_py.status import PARAMETER_SECTIONS
 
 #: The kinds a parameter may have; names follow ROS 2 parameter types.
@@ -409,14 +409,9 @@ def _parse_yaml(path: Path, size: int) -> Any:
             return None
         _check_expansion(node, source)
         return loader.construct_document(node)
-    except yaml.MarkedYAMLError as exc:
-        mark = exc.problem_mark
-        where = 'the document' if mark is None else f'line {mark.line + 1}, column {mark.column + 1}'
-        begun = exc.context_mark
-        context = f'; {exc.context} at line {begun.line + 1}' if exc.context and begun is not None else ''
-        raise ParameterFileError(source, where, '-', 'valid YAML', f'{exc.problem}{context}') from None
     except yaml.YAMLError as exc:
-        raise ParameterFileError(source, 'the document', '-', 'valid YAML', str(exc)) from None
+        where, problem = yaml_error_parts(exc)
+        raise ParameterFileError(source, where, '-', 'valid YAML', problem) from None
     except RecursionError:
         raise ParameterFileError(source, 'the document', '-', f'at most {MAX_DEPTH} levels of nesting') from None
     finally:
