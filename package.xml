@@ -24,6 +24,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python-control-pip</exec_depend>
   <exec_depend>python-slycot-pip</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>

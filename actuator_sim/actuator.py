@@ -35,20 +35,19 @@ by its converter.  A pure transport delay of whole samples sits on the command.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from enum import StrEnum
 from functools import cached_property
-from operator import mul
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import linalg
 
-from actuator_sim.noise import NoiseSpec, NoiseStream, Quantizer, read_psd_file
+from actuator_sim.noise import NoiseSpec, NoiseStream, Quantizer, converter_reading, read_psd_file
 from actuator_sim.plant_models import PhysicalParameters, PlantModel, is_hurwitz, plant_from_coefficients
 from actuator_sim.transfer_system import TRANSFER_SYSTEM_KEYS, TransferSystemSetting
+from riac_msgs_py.compiled import kernel
 from riac_msgs_py.config import SampleRateSetting, SeedSetting, setting
 from riac_msgs_py.paper import EQ33_SETUP_A, NOISE_LINES
 from riac_msgs_py.parameters import DEFAULT_SOURCE, VALUES_SOURCE, Schema
@@ -411,16 +410,31 @@ class ServoHydraulicActuator:
         self._h = 1.0 / (config.sample_rate * config.substeps)
         phi, gamma = zero_order_hold(a, b, self._h)
         self._rest_per_newton = tuple(float(v) for v in -np.linalg.solve(a, b[:, 1]))
-        self._rows = tuple(
-            (tuple(float(v) for v in phi[k]), float(gamma[k, 0]), float(gamma[k, 1])) for k in range(len(phi))
+        n = len(phi)
+        # [Phi | Gamma] of one sub-step, and the constants of the limits and the converter (see servo_step).
+        self._model = np.ascontiguousarray(np.hstack([phi, gamma]), dtype=float)
+        self._constants = np.array(
+            [
+                float(b[-1, 0]),  # v = xi_1 + d_c x_c + d_x x
+                float(a[-1, -1]),
+                1.0 if n > 1 else 0.0,
+                config.velocity_limit,
+                config.velocity_limit * self._h,
+                config.force_limit,
+                config.stroke_limit,
+                float(config.substeps),
+                config.lvdt.step,
+                float(2 ** (config.lvdt.bits - 1)),
+            ]
         )
-        self._has_valve_state = len(phi) > 1
-        self._velocity_row = (float(b[-1, 0]), float(a[-1, -1]))  # v = xi_1 + d_c x_c + d_x x
-        self._limits = (config.velocity_limit, config.velocity_limit * self._h, config.force_limit, config.stroke_limit)
-        self._noise = NoiseStream(config.noise, config.sample_rate, config.seed, LVDT_STREAM)
-        self._q = config.lvdt.step
-        self._top = 2 ** (config.lvdt.bits - 1)
-        self._substeps = range(config.substeps)
+        self._state = np.zeros(n)
+        self._spare = np.zeros(n)
+        self._delay = np.zeros(config.transport_delay_steps)
+        self._motion = np.zeros(_MOTION_SIZE)
+        self._counts = np.zeros(_COUNTS_SIZE, dtype=np.int64)
+        self.noise = NoiseStream(config.noise, config.sample_rate, config.seed, LVDT_STREAM)
+        #: What :func:`servo_step` is given before the command: the model and the state, in its order.
+        self.arrays = (self._model, self._constants, self._state, self._spare, self._delay, self._motion, self._counts)
         self.reset()
 
     def reset(self, f_e: float = 0.0) -> None:
@@ -430,15 +444,37 @@ class ServoHydraulicActuator:
         (zero without leakage, and with ``csi.enabled: false``); pass the specimen's rest force
         (:attr:`MRDamper.rest_force`) so that the run starts without a transient.
         """
-        self._state = [r * f_e for r in self._rest_per_newton]
-        self._delay = [0.0] * self.config.transport_delay_steps
-        self._delay_index = 0
-        self._noise.reset()
-        self.x_piston = self._state[-1]
-        self.v_piston = 0.0
-        self.saturated = False
-        self.saturated_steps = 0
-        self.saturation_counts = dict.fromkeys(LIMITS, 0)
+        self._state[:] = [r * f_e for r in self._rest_per_newton]
+        self._delay[:] = 0.0
+        self.noise.reset()
+        self._motion[:] = 0.0
+        self._motion[PISTON_X] = self._state[-1]
+        self._counts[:] = 0
+
+    @property
+    def x_piston(self) -> float:
+        """True piston displacement after the last step, m."""
+        return float(self._motion[PISTON_X])
+
+    @property
+    def v_piston(self) -> float:
+        """True piston velocity after the last step, m/s."""
+        return float(self._motion[PISTON_V])
+
+    @property
+    def saturated(self) -> bool:
+        """Whether a limit acted during the last step."""
+        return bool(self._motion[SATURATED])
+
+    @property
+    def saturated_steps(self) -> int:
+        """Steps with a limit acting since :meth:`reset`."""
+        return int(self._counts[_SATURATED_STEPS])
+
+    @property
+    def saturation_counts(self) -> dict[str, int]:
+        """Sub-steps on each limit since :meth:`reset`, by name (a copy)."""
+        return {name: int(self._counts[k]) for k, name in enumerate(LIMITS)}
 
     def step(self, x_c: float, f_e: float) -> float:
         """Advance one sample with command ``x_c`` (m) and specimen force ``f_e`` (N, resisting).
@@ -448,46 +484,70 @@ class ServoHydraulicActuator:
         float
             The LVDT reading x_m (m): noisy, quantized.
         """
-        delay = self._delay
-        if delay:
-            k = self._delay_index
-            x_c, delay[k] = delay[k], x_c
-            self._delay_index = k + 1 if k + 1 < len(delay) else 0
-        rows = self._rows
-        d_c, d_x = self._velocity_row
-        v_max, dx_max, f_max, stroke = self._limits
-        state = self._state
-        saturated = False
-        v = self.v_piston
-        for _ in self._substeps:
-            new = [sum(map(mul, row, state)) + g_c * x_c + g_f * f_e for row, g_c, g_f in rows]
-            x = new[-1]
-            v = (new[0] if self._has_valve_state else 0.0) + d_c * x_c + d_x * x
-            x_old = state[-1]
-            dx = x - x_old
-            if dx > dx_max or dx < -dx_max or v > v_max or v < -v_max:
-                saturated = True
-                self.saturation_counts['velocity'] += 1
-                x = x_old + min(max(dx, -dx_max), dx_max)
-                v = min(max(v, -v_max), v_max)
-            if (f_e >= f_max and v > 0.0) or (f_e <= -f_max and v < 0.0):
-                saturated = True
-                self.saturation_counts['force'] += 1
-                x, v = x_old, 0.0
-            if x > stroke or x < -stroke:
-                saturated = True
-                self.saturation_counts['stroke'] += 1
-                x = stroke if x > 0.0 else -stroke
-                v = 0.0
-            new[-1] = x
-            state = new
-        self._state = state
-        s3 = state[-1]
-        self.x_piston = s3
-        self.v_piston = v
-        self.saturated = saturated
-        if saturated:
-            self.saturated_steps += 1
-        q, top = self._q, self._top
-        count = math.floor((s3 + self._noise.next()) / q + 0.5)
-        return (top - 1 if count >= top else -top if count < -top else count) * q
+        return servo_step(self.arrays, x_c, f_e, self.noise.next())
+
+
+# Entries of ServoHydraulicActuator._motion and ._counts, written by servo_step.
+PISTON_X, PISTON_V, SATURATED, _DELAY_INDEX = range(4)
+_MOTION_SIZE = 4
+_STROKE, _VELOCITY, _FORCE = (LIMITS.index(name) for name in ('stroke', 'velocity', 'force'))
+_SATURATED_STEPS = len(LIMITS)  # after the counts of LIMITS
+_COUNTS_SIZE = len(LIMITS) + 1
+
+
+@kernel
+def servo_step(arrays: Any, x_c: float, f_e: float, noise: float) -> float:
+    """One sample of :class:`ServoHydraulicActuator` (its module docstring); the LVDT reading x_m (m).
+
+    ``arrays`` are the actuator's: model, constants, state, spare, delay, motion, counts.
+
+    ``model`` is [Phi | Gamma] of one sub-step; ``constants`` holds d_c, d_x, whether there is a valve
+    state, v_max, v_max h, f_max, the stroke, the sub-steps, the LVDT's step and half range.
+    ``state`` is advanced in place (``spare`` is the scratch of a sub-step), the command passes the
+    delay line ``delay``, and ``motion`` and ``counts`` get the piston's motion and the limits' counts.
+    """
+    model, constants, state, spare, delay, motion, counts = arrays
+    if delay.shape[0] > 0:
+        k = int(motion[_DELAY_INDEX])
+        delayed = delay[k]
+        delay[k] = x_c
+        x_c = delayed
+        motion[_DELAY_INDEX] = k + 1 if k + 1 < delay.shape[0] else 0
+    d_c, d_x, has_valve_state = constants[0], constants[1], constants[2]
+    v_max, dx_max, f_max, stroke = constants[3], constants[4], constants[5], constants[6]
+    n = state.shape[0]
+    saturated = False
+    v = motion[PISTON_V]
+    for _ in range(int(constants[7])):
+        for row in range(n):
+            total = 0.0
+            for column in range(n):
+                total += model[row, column] * state[column]
+            spare[row] = total + model[row, n] * x_c + model[row, n + 1] * f_e
+        x = spare[n - 1]
+        v = (spare[0] if has_valve_state else 0.0) + d_c * x_c + d_x * x
+        x_old = state[n - 1]
+        dx = x - x_old
+        if dx > dx_max or dx < -dx_max or v > v_max or v < -v_max:
+            saturated = True
+            counts[_VELOCITY] += 1
+            x = x_old + min(max(dx, -dx_max), dx_max)
+            v = min(max(v, -v_max), v_max)
+        if (f_e >= f_max and v > 0.0) or (f_e <= -f_max and v < 0.0):
+            saturated = True
+            counts[_FORCE] += 1
+            x, v = x_old, 0.0
+        if x > stroke or x < -stroke:
+            saturated = True
+            counts[_STROKE] += 1
+            x = stroke if x > 0.0 else -stroke
+            v = 0.0
+        spare[n - 1] = x
+        state[:] = spare
+    x = state[n - 1]
+    motion[PISTON_X] = x
+    motion[PISTON_V] = v
+    motion[SATURATED] = 1.0 if saturated else 0.0
+    if saturated:
+        counts[_SATURATED_STEPS] += 1
+    return converter_reading(x + noise, constants[8], constants[9])

@@ -28,12 +28,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import ClassVar, Self
+from typing import Any, ClassVar, Self
+
+import numpy as np
+from numpy.typing import NDArray
 
 from actuator_sim.actuator import ACTUATOR_SCHEMA, NODE, ActuatorConfig
+from riac_msgs_py.compiled import kernel
 from riac_msgs_py.config import SampleRateSetting, setting
 from riac_msgs_py.parameters import ParameterSet, Schema
 from riac_msgs_py.status import StatusKey
+
+FloatArray = NDArray[np.float64]
 
 
 class InterlockAction(StrEnum):
@@ -144,6 +150,7 @@ class InterlockConfig(SampleRateSetting):
         return self
 
 
+@kernel
 def braking_speed(distance: float, dv: float, dt: float) -> float:
     """Highest speed (m/s) from which steps slowing by ``dv`` each still stop within ``distance`` (m).
 
@@ -160,6 +167,7 @@ def braking_speed(distance: float, dv: float, dt: float) -> float:
     return n * dv + (span - dv * n * (n + 1) / 2.0) / (n + 1)
 
 
+@kernel
 def free_distance(v_bound: float, dv: float, dt: float) -> float:
     """A distance (m) from which :func:`braking_speed` exceeds ``v_bound`` (m/s): the stroke's braking cannot bind.
 
@@ -198,23 +206,57 @@ class Interlock:
         self.config = config
         self._dt = 1.0 / config.sample_rate
         self._dv = config.acceleration * self._dt
-        self._fault = {name: action is InterlockAction.FAULT for name, action in config.actions.items()}
-        self.clamp_counts = dict.fromkeys(LIMIT_NAMES, 0)
+        constants = [0.0] * _CONSTANTS_SIZE
+        for index, value in (
+            (_FS, config.sample_rate),
+            (_DT, self._dt),
+            (_DV, self._dv),
+            (_STROKE, config.stroke),
+            (_VELOCITY, config.velocity),
+            (_FORCE, config.force),
+            (FREE_VELOCITY, free_distance(config.velocity, self._dv, self._dt)),
+            (FREE_RAMP, free_distance(config.safe_rate, self._dv, self._dt)),
+        ):
+            constants[index] = value
+        for k, action in enumerate(config.actions.values()):
+            constants[_FAULT + k] = 1.0 if action is InterlockAction.FAULT else 0.0
+        self._constants = np.array(constants)
+        self._motion = np.zeros(2)  # x_c, v_c
+        self._counts = np.zeros(len(LIMIT_NAMES) + 1, dtype=np.int64)  # clamps by limit, then the steps
+        #: What :func:`interlock_filter` is given before (x_c, f_e).
+        self.arrays = (self._constants, self._motion, self._counts)
         self.reset()
 
     def reset(self, x_c: float = 0.0) -> None:
         """Start again from rest at ``x_c`` (m), untripped, counters zero."""
-        self.x_c = x_c
-        self.v_c = 0.0
-        self.steps = 0
+        self._motion[:] = (x_c, 0.0)
+        self._counts[:] = 0
         self.tripped: Trip | None = None
         self.trip_value = math.nan
         self.trip_step = -1
         self.trip_detail = ''
         self.safe_position = 0.0
         self.ramp_steps = 0
-        for name in self.clamp_counts:
-            self.clamp_counts[name] = 0
+
+    @property
+    def x_c(self) -> float:
+        """The last command given out, m."""
+        return float(self._motion[0])
+
+    @property
+    def v_c(self) -> float:
+        """The last command's velocity, m/s."""
+        return float(self._motion[1])
+
+    @property
+    def steps(self) -> int:
+        """Commands filtered (or followed) since :meth:`reset`."""
+        return int(self._counts[_STEPS])
+
+    @property
+    def clamp_counts(self) -> dict[str, int]:
+        """Commands each limit clamped since :meth:`reset`, by name (a copy)."""
+        return {name: int(self._counts[k]) for k, name in enumerate(LIMIT_NAMES)}
 
     # --- the normal path ---------------------------------------------------------------------
     def filter(self, x_c: float, f_e: float = 0.0) -> float:
@@ -224,76 +266,15 @@ class Interlock:
         """
         if self.tripped is not None:
             return self.ramp_step()
-        if not (math.isfinite(x_c) and math.isfinite(f_e)):
-            return self._trip(Trip.NON_FINITE, x_c if not math.isfinite(x_c) else f_e)
-        config = self.config
-        fs, dv = config.sample_rate, self._dv
-        x_prev, v_prev = self.x_c, self.v_c
-        stroke = config.stroke
-        if x_c > stroke or x_c < -stroke:
-            if self._fault['stroke']:
-                return self._trip(Trip.STROKE, x_c)
-            self.clamp_counts['stroke'] += 1
-            x_c = stroke if x_c > 0.0 else -stroke
-        v = v_raw = (x_c - x_prev) * fs
-        if v > config.velocity or v < -config.velocity:
-            if self._fault['velocity']:
-                return self._trip(Trip.VELOCITY, v)
-            self.clamp_counts['velocity'] += 1
-            v = config.velocity if v > 0.0 else -config.velocity
-        if v > v_prev + dv or v < v_prev - dv:
-            if self._fault['acceleration']:
-                return self._trip(Trip.ACCELERATION, (v - v_prev) * fs)
-            self.clamp_counts['acceleration'] += 1
-            v = v_prev + dv if v > v_prev else v_prev - dv
-        if f_e > config.force or f_e < -config.force:
-            if self._fault['force']:
-                return self._trip(Trip.FORCE, f_e)
-            limited = min(v, max(0.0, v_prev - dv)) if f_e > 0.0 else max(v, min(0.0, v_prev + dv))
-            if limited != v:
-                self.clamp_counts['force'] += 1
-                v = limited
-        self._move(x_prev, v_prev, v, config.velocity, x_c if v == v_raw else None)
-        self.steps += 1
-        return self.x_c
-
-    def _move(self, x_prev: float, v_prev: float, v: float, v_bound: float, exact: float | None = None) -> None:
-        """Take velocity ``v`` for one step: stoppable within the stroke, within +/- ``v_bound``, inside the stroke.
-
-        ``exact`` is the position that ``v`` was computed from: it is given out bit for bit when
-        nothing here changes ``v``.
-        """
-        stroke, dt, dv = self.config.stroke, self._dt, self._dv
-        if stroke - abs(x_prev) >= free_distance(v_bound, dv, dt):
-            up = down = v_bound  # both braking speeds exceed v_bound: the same outcome, without them
-        else:
-            up = braking_speed(stroke - x_prev, dv, dt)
-            down = braking_speed(stroke + x_prev, dv, dt)
-        if exact is not None and -down <= v <= up and -v_bound <= v <= v_bound and -stroke <= exact <= stroke:
-            self.v_c = v
-            self.x_c = exact
-            return
-        if v > up:
-            v = max(up, v_prev - dv)
-        elif v < -down:
-            v = min(-down, v_prev + dv)
-        if v > v_bound:
-            v = v_bound
-        elif v < -v_bound:
-            v = -v_bound
-        x = x_prev + v * dt
-        if x > stroke:
-            x = stroke
-        elif x < -stroke:
-            x = -stroke
-        self.v_c = (x - x_prev) * self.config.sample_rate
-        self.x_c = x
+        safe, trip, value = interlock_filter(self.arrays, x_c, f_e)
+        if trip:
+            return self.trip_on(TRIP_CODES[trip], value)
+        return safe
 
     def follow(self, x_c: float) -> None:
         """Track a command applied elsewhere, unlimited (so that a later trip ramps from it)."""
-        self.v_c = (x_c - self.x_c) * self.config.sample_rate
-        self.x_c = x_c
-        self.steps += 1
+        self._motion[:] = (x_c, (x_c - self.x_c) * self.config.sample_rate)
+        self._counts[_STEPS] += 1
 
     # --- faults and the ramp -----------------------------------------------------------------
     def trip(self, detail: str = '') -> None:
@@ -302,7 +283,8 @@ class Interlock:
             self._start_ramp(Trip.EXTERNAL, math.nan)
             self.trip_detail = detail
 
-    def _trip(self, reason: Trip, value: float) -> float:
+    def trip_on(self, reason: Trip, value: float) -> float:
+        """Trip for ``reason`` on the offending ``value``; the first command of the safe-stop ramp."""
         self._start_ramp(reason, value)
         return self.ramp_step()
 
@@ -328,13 +310,20 @@ class Interlock:
         distance = self.safe_position - x
         self.ramp_steps += 1
         if abs(distance) <= rate * dt and abs(distance * config.sample_rate - v) <= dv:
-            self.x_c = self.safe_position
-            self.v_c = distance * config.sample_rate
+            self._motion[:] = (self.safe_position, distance * config.sample_rate)
             return self.x_c
         brake = braking_speed(abs(distance), dv, dt)
         wanted = min(brake, rate) if distance > 0.0 else -min(brake, rate)
-        self._move(x, v, min(max(wanted, v - dv), v + dv), rate)
-        return self.x_c
+        return interlock_move(
+            self._constants,
+            self._motion,
+            x,
+            v,
+            min(max(wanted, v - dv), v + dv),
+            rate,
+            self._constants[FREE_RAMP],
+            math.nan,
+        )
 
     def ramp_steps_bound(self) -> int:
         """Most steps the ramp can take from anywhere in the stroke (to bound a loop that runs it)."""
@@ -367,6 +356,106 @@ class Interlock:
         values[StatusKey.INTERLOCK_TRIPPED] = self.tripped.value if self.tripped is not None else 'no'
         values[StatusKey.INTERLOCK_RAMP_STEPS] = self.ramp_steps
         return values
+
+
+#: The trip of each code :func:`interlock_filter` returns (0: none; the kernel's codes are these numbers).
+TRIP_CODES: dict[int, Trip] = dict(
+    enumerate((Trip.NON_FINITE, Trip.STROKE, Trip.VELOCITY, Trip.ACCELERATION, Trip.FORCE), start=1)
+)
+
+# Entries of Interlock._constants (the fault flags in LIMIT_NAMES order from _FAULT on) and of its counts.
+_FS, _DT, _DV, _STROKE, _VELOCITY, _FORCE, FREE_VELOCITY, FREE_RAMP, _FAULT = range(9)
+_CONSTANTS_SIZE = _FAULT + len(LIMIT_NAMES)
+_STEPS = len(LIMIT_NAMES)
+
+
+@kernel
+def interlock_filter(arrays: Any, x_c: float, f_e: float) -> tuple[float, int, float]:
+    """:meth:`Interlock.filter` before a trip: (the safe command, 0, 0.0), or (NaN, trip code, the value) to trip.
+
+    ``arrays`` are the interlock's: constants, motion (x_c, v_c), counts.
+
+    A command that trips changes nothing here: the caller starts the ramp.
+    """
+    constants, motion, counts = arrays
+    if not (math.isfinite(x_c) and math.isfinite(f_e)):
+        return math.nan, 1, x_c if not math.isfinite(x_c) else f_e
+    fs, dv = constants[_FS], constants[_DV]
+    velocity, stroke = constants[_VELOCITY], constants[_STROKE]
+    x_prev, v_prev = motion[0], motion[1]
+    if x_c > stroke or x_c < -stroke:
+        if constants[_FAULT]:
+            return math.nan, 2, x_c
+        counts[0] += 1
+        x_c = stroke if x_c > 0.0 else -stroke
+    v = v_raw = (x_c - x_prev) * fs
+    if v > velocity or v < -velocity:
+        if constants[_FAULT + 1]:
+            return math.nan, 3, v
+        counts[1] += 1
+        v = velocity if v > 0.0 else -velocity
+    if v > v_prev + dv or v < v_prev - dv:
+        if constants[_FAULT + 2]:
+            return math.nan, 4, (v - v_prev) * fs
+        counts[2] += 1
+        v = v_prev + dv if v > v_prev else v_prev - dv
+    force = constants[_FORCE]
+    if f_e > force or f_e < -force:
+        if constants[_FAULT + 3]:
+            return math.nan, 5, f_e
+        limited = min(v, max(0.0, v_prev - dv)) if f_e > 0.0 else max(v, min(0.0, v_prev + dv))
+        if limited != v:
+            counts[3] += 1
+            v = limited
+    counts[_STEPS] += 1
+    exact = x_c if v == v_raw else math.nan
+    return interlock_move(constants, motion, x_prev, v_prev, v, velocity, constants[FREE_VELOCITY], exact), 0, 0.0
+
+
+@kernel
+def interlock_move(
+    constants: FloatArray,
+    motion: FloatArray,
+    x_prev: float,
+    v_prev: float,
+    v: float,
+    v_bound: float,
+    free: float,
+    exact: float,
+) -> float:
+    """Take velocity ``v`` for one step: stoppable within the stroke, within +/- ``v_bound``, inside the stroke.
+
+    ``motion`` gets the command and its velocity; the command is returned.  ``free`` is
+    :func:`free_distance` for ``v_bound``: farther from both ends, braking cannot bind.  ``exact`` is
+    the position that ``v`` was computed from (NaN: none): it is given out bit for bit when nothing
+    here changes ``v``.
+    """
+    stroke, dt, dv = constants[_STROKE], constants[_DT], constants[_DV]
+    if stroke - abs(x_prev) >= free:
+        up = down = v_bound  # both braking speeds exceed v_bound: the same outcome, without them
+    else:
+        up = braking_speed(stroke - x_prev, dv, dt)
+        down = braking_speed(stroke + x_prev, dv, dt)
+    if -down <= v <= up and -v_bound <= v <= v_bound and -stroke <= exact <= stroke:
+        motion[0] = exact
+        motion[1] = v
+        return exact
+    if v > up:
+        v = max(up, v_prev - dv)
+    elif v < -down:
+        v = min(-down, v_prev + dv)
+    if v > v_bound:
+        v = v_bound
+    elif v < -v_bound:
+        v = -v_bound
+    x = x_prev + v * dt
+    if x > stroke:
+        x = stroke
+    elif x < -stroke:
+        x = -stroke
+    motion[0] = x
+    motion[1] = (x - x_prev) * constants[_FS]
+    return x
 
 
 #: The ``interlock.*`` parameters (not the shared ``sample_rate``), for the schemas of the nodes that apply commands.

@@ -32,9 +32,15 @@ from enum import StrEnum
 from functools import cached_property
 from typing import ClassVar
 
-from actuator_sim.noise import NoiseSpec, NoiseStream, Quantizer
+import numpy as np
+from numpy.typing import NDArray
+
+from actuator_sim.noise import NoiseSpec, NoiseStream, Quantizer, converter_reading
+from riac_msgs_py.compiled import kernel
 from riac_msgs_py.config import SampleRateSetting, SeedSetting, setting
 from riac_msgs_py.status import NodeName
+
+FloatArray = NDArray[np.float64]
 
 NODE = NodeName.MR_DAMPER.value
 
@@ -188,16 +194,34 @@ class MRDamper:
     def __init__(self, config: MRDamperConfig) -> None:
         self.config = config
         bw = config.bouc_wen
-        self._h = 1.0 / (config.sample_rate * config.substeps)
-        self._decay = math.exp(-bw.eta * self._h)
+        h = 1.0 / (config.sample_rate * config.substeps)
         q = bw.gamma + bw.beta
-        self._r = math.sqrt(bw.A / q)  # z saturation
-        self._k = math.sqrt(bw.A * q)
-        self._q = q
-        self._q_unload = bw.beta - bw.gamma
-        self._A = bw.A
-        self._half = 0.5 * self._h
-        self._p = (bw.c0a, bw.c0b, bw.k0, bw.c1a, bw.c1b, bw.k1, bw.x0, bw.alpha_a, bw.alpha_b)
+        constants = [0.0] * _CONSTANTS_SIZE
+        for index, value in (
+            (_C0A, bw.c0a),
+            (_C0B, bw.c0b),
+            (_K0, bw.k0),
+            (_C1A, bw.c1a),
+            (_C1B, bw.c1b),
+            (_K1, bw.k1),
+            (_X0, bw.x0),
+            (_ALPHA_A, bw.alpha_a),
+            (_ALPHA_B, bw.alpha_b),
+            (_DECAY, math.exp(-bw.eta * h)),
+            (_R, math.sqrt(bw.A / q)),  # z saturation
+            (_K, math.sqrt(bw.A * q)),
+            (_Q, q),
+            (_Q_UNLOAD, bw.beta - bw.gamma),
+            (_A, bw.A),
+            (_HALF, 0.5 * h),
+            (_H, h),
+            (_SUBSTEPS, float(config.substeps)),
+        ):
+            constants[index] = value
+        self._constants = np.array(constants)
+        self._state = np.zeros(_STATE_SIZE)
+        #: What :func:`specimen_force` is given after the kind: the parameters and the state.
+        self.arrays = (self._constants, self._state)
         self.voltage = config.voltage
         self.reset()
 
@@ -206,13 +230,26 @@ class MRDamper:
         """The force at rest at x = 0: the accumulator's ``-k1 x0``, N."""
         return -self.config.bouc_wen.k1 * self.config.bouc_wen.x0
 
+    @property
+    def z(self) -> float:
+        """Evolutionary variable, m."""
+        return float(self._state[_Z])
+
+    @property
+    def w(self) -> float:
+        """Internal displacement x - y, m."""
+        return float(self._state[_W])
+
+    @property
+    def u(self) -> float:
+        """Filtered voltage, V."""
+        return float(self._state[_U])
+
     def reset(self, x: float = 0.0) -> None:
         """At rest at piston displacement ``x`` (m): z = 0, y = x, the filtered voltage at the command."""
-        self.z = 0.0
-        self.w = 0.0
-        self.u = self.voltage
-        self._x = x
-        self._v = 0.0
+        self._state[:] = 0.0
+        self._state[_U] = self.voltage
+        self._state[_XP] = x
 
     def step(self, x: float, v: float) -> float:
         """Advance to piston displacement ``x`` (m) and velocity ``v`` (m/s); the true force (N).
@@ -220,105 +257,134 @@ class MRDamper:
         The force is what the specimen exerts resisting the motion: positive for x' > 0 in the
         viscous range.
         """
-        n = self.config.substeps
-        if n == 1:
-            self._advance(x - self._x)
-        else:
-            xa, va, h = self._x, self._v, self._h * n
-            previous = xa
-            for i in range(1, n + 1):
-                s = i / n
-                # cubic Hermite between (xa, va) and (x, v)
-                xs = (
-                    (2 * s**3 - 3 * s**2 + 1) * xa
-                    + (s**3 - 2 * s**2 + s) * h * va
-                    + (3 * s**2 - 2 * s**3) * x
-                    + (s**3 - s**2) * h * v
-                )
-                self._advance(xs - previous)
-                previous = xs
-        self._x, self._v = x, v
-        c0a, c0b, k0, c1a, c1b, k1, x0, alpha_a, alpha_b = self._p
-        u = self.u
-        c0 = c0a + c0b * u
-        c1 = c1a + c1b * u
-        return c1 / (c0 + c1) * (c0 * v + (alpha_a + alpha_b * u) * self.z + k0 * self.w) + k1 * (x - x0)
+        return bouc_wen_step(self._constants, self._state, x, v, self.voltage)
 
-    def _advance(self, dx: float) -> None:
-        """One trapezoidal step of the internal state over a piston increment ``dx``."""
-        c0a, c0b, k0, c1a, c1b, _, _, alpha_a, alpha_b = self._p
-        half = self._half
-        ua = self.u
-        ub = self.voltage + (ua - self.voltage) * self._decay
-        u_mean = 0.5 * (ua + ub)
-        c1 = c1a + c1b * u_mean
-        alpha_end = alpha_a + alpha_b * ub
-        za, wa = self.z, self.w
-        # phi(dw) = (c0 + c1) dw - c1 dx + h/2 (alpha(ua) za + k0 wa + alpha(ub) Z(dw) + k0 (wa + dw)):
-        # increasing in dw, and Z in [-r, r] brackets the root.
-        slope = c0a + c0b * u_mean + c1 + half * k0
-        const = half * ((alpha_a + alpha_b * ua) * za + 2.0 * k0 * wa) - c1 * dx
-        gain = half * alpha_end
-        spread = gain * self._r
-        lo = (-const - spread) / slope
-        hi = (-const + spread) / slope
-        dw = -(const + gain * za) / (slope + gain * self._A)
-        branch = self._branch
-        for _ in range(30):
-            zb, g = branch(za, dw)
-            phi = slope * dw + const + gain * zb
-            if phi > 0.0:
-                hi = dw
-            elif phi < 0.0:
-                lo = dw
-            else:
-                break
-            trial = dw - phi / (slope + gain * g)
-            if abs(trial - dw) <= 1e-12 * abs(dw) + 1e-16:
-                zb += g * (trial - dw)
-                dw = trial
-                break
-            dw = trial if lo <= trial <= hi else 0.5 * (lo + hi)
-        else:
-            zb, _ = branch(za, dw)
-        self.z = zb
-        self.w = wa + dw
-        self.u = ub
 
-    def _branch(self, za: float, dw: float) -> tuple[float, float]:
-        """z after the internal displacement ``dw`` from ``za`` along the Bouc-Wen branch, and dz/dw."""
-        A = self._A
-        sign = 1.0 if dw >= 0.0 else -1.0
-        zz = sign * za
-        d = sign * dw
-        if zz < 0.0:  # unloading: dz/dw = A - q_u z^2 until z crosses zero
-            qu = self._q_unload
-            if qu == 0.0:
-                to_zero = -zz / A
-                if d < to_zero:
-                    return sign * (zz + A * d), A
-            elif qu > 0.0:
-                r, k = math.sqrt(A / qu), math.sqrt(A * qu)
-                start = math.atanh(max(zz / r, -0.999999999999))
-                if d < -start / k:
-                    z = r * math.tanh(k * d + start)
-                    return sign * z, A - qu * z * z
-                to_zero = -start / k
-            else:
-                r, k = math.sqrt(-A / qu), math.sqrt(-A * qu)
-                start = math.atan(zz / r)
-                if d < -start / k:
-                    z = r * math.tan(k * d + start)
-                    return sign * z, A - qu * z * z
-                to_zero = -start / k
-            d -= to_zero
-            zz = 0.0
-        r = self._r
-        ratio = zz / r
-        if ratio > 0.999999999999:
-            ratio = 0.999999999999
-        z = r * math.tanh(self._k * d + math.atanh(ratio))
-        return sign * z, A - self._q * z * z
+# Entries of MRDamper._constants (the Bouc-Wen parameters in SI units, then the solver's) and ._state.
+(
+    _C0A, _C0B, _K0, _C1A, _C1B, _K1, _X0, _ALPHA_A, _ALPHA_B,
+    _DECAY, _R, _K, _Q, _Q_UNLOAD, _A, _HALF, _H, _SUBSTEPS,
+) = range(18)  # fmt: skip
+_CONSTANTS_SIZE = 18
+_Z, _W, _U, _XP, _VP = range(5)  # z, w, u, and the piston's displacement and velocity of the last step
+_STATE_SIZE = 5
+
+
+@kernel
+def bouc_wen_step(p: FloatArray, state: FloatArray, x: float, v: float, voltage: float) -> float:
+    """One sample of :class:`MRDamper` to piston displacement ``x`` and velocity ``v``; the true force (N).
+
+    With sub-steps, the piston path between the samples is the cubic Hermite through both ends'
+    displacement and velocity.
+    """
+    n = int(p[_SUBSTEPS])
+    if n == 1:
+        _advance(p, state, x - state[_XP], voltage)
+    else:
+        xa, va, h = state[_XP], state[_VP], p[_H] * n
+        previous = xa
+        for i in range(1, n + 1):
+            s = i / n
+            # cubic Hermite between (xa, va) and (x, v); float powers, as CPython computes s**3
+            xs = (
+                (2 * s**3.0 - 3 * s**2.0 + 1) * xa
+                + (s**3.0 - 2 * s**2.0 + s) * h * va
+                + (3 * s**2.0 - 2 * s**3.0) * x
+                + (s**3.0 - s**2.0) * h * v
+            )
+            _advance(p, state, xs - previous, voltage)
+            previous = xs
+    state[_XP] = x
+    state[_VP] = v
+    u = state[_U]
+    c0 = p[_C0A] + p[_C0B] * u
+    c1 = p[_C1A] + p[_C1B] * u
+    return c1 / (c0 + c1) * (c0 * v + (p[_ALPHA_A] + p[_ALPHA_B] * u) * state[_Z] + p[_K0] * state[_W]) + p[_K1] * (
+        x - p[_X0]
+    )
+
+
+@kernel
+def _advance(p: FloatArray, state: FloatArray, dx: float, voltage: float) -> None:
+    """One trapezoidal step of the internal state over a piston increment ``dx``."""
+    k0, c1a, c1b, alpha_a, alpha_b = p[_K0], p[_C1A], p[_C1B], p[_ALPHA_A], p[_ALPHA_B]
+    half = p[_HALF]
+    ua = state[_U]
+    ub = voltage + (ua - voltage) * p[_DECAY]
+    u_mean = 0.5 * (ua + ub)
+    c1 = c1a + c1b * u_mean
+    alpha_end = alpha_a + alpha_b * ub
+    za, wa = state[_Z], state[_W]
+    # phi(dw) = (c0 + c1) dw - c1 dx + h/2 (alpha(ua) za + k0 wa + alpha(ub) Z(dw) + k0 (wa + dw)):
+    # increasing in dw, and Z in [-r, r] brackets the root.
+    slope = p[_C0A] + p[_C0B] * u_mean + c1 + half * k0
+    const = half * ((alpha_a + alpha_b * ua) * za + 2.0 * k0 * wa) - c1 * dx
+    gain = half * alpha_end
+    spread = gain * p[_R]
+    lo = (-const - spread) / slope
+    hi = (-const + spread) / slope
+    dw = -(const + gain * za) / (slope + gain * p[_A])
+    converged = False
+    zb = za
+    for _ in range(30):
+        zb, g = _branch(p, za, dw)
+        phi = slope * dw + const + gain * zb
+        if phi > 0.0:
+            hi = dw
+        elif phi < 0.0:
+            lo = dw
+        else:
+            converged = True
+            break
+        trial = dw - phi / (slope + gain * g)
+        if abs(trial - dw) <= 1e-12 * abs(dw) + 1e-16:
+            zb += g * (trial - dw)
+            dw = trial
+            converged = True
+            break
+        dw = trial if lo <= trial <= hi else 0.5 * (lo + hi)
+    if not converged:
+        zb, _ = _branch(p, za, dw)
+    state[_Z] = zb
+    state[_W] = wa + dw
+    state[_U] = ub
+
+
+@kernel
+def _branch(p: FloatArray, za: float, dw: float) -> tuple[float, float]:
+    """z after the internal displacement ``dw`` from ``za`` along the Bouc-Wen branch, and dz/dw."""
+    A = p[_A]
+    sign = 1.0 if dw >= 0.0 else -1.0
+    zz = sign * za
+    d = sign * dw
+    if zz < 0.0:  # unloading: dz/dw = A - q_u z^2 until z crosses zero
+        qu = p[_Q_UNLOAD]
+        if qu == 0.0:
+            to_zero = -zz / A
+            if d < to_zero:
+                return sign * (zz + A * d), A
+        elif qu > 0.0:
+            r, k = math.sqrt(A / qu), math.sqrt(A * qu)
+            start = math.atanh(max(zz / r, -0.999999999999))
+            if d < -start / k:
+                z = r * math.tanh(k * d + start)
+                return sign * z, A - qu * z * z
+            to_zero = -start / k
+        else:
+            r, k = math.sqrt(-A / qu), math.sqrt(-A * qu)
+            start = math.atan(zz / r)
+            if d < -start / k:
+                z = r * math.tan(k * d + start)
+                return sign * z, A - qu * z * z
+            to_zero = -start / k
+        d -= to_zero
+        zz = 0.0
+    r = p[_R]
+    ratio = zz / r
+    if ratio > 0.999999999999:
+        ratio = 0.999999999999
+    z = r * math.tanh(p[_K] * d + math.atanh(ratio))
+    return sign * z, A - p[_Q] * z * z
 
 
 class LinearSpecimen:
@@ -340,8 +406,10 @@ class LinearSpecimen:
 
     def __init__(self, config: MRDamperConfig) -> None:
         self.config = config
-        self._k, self._c, self._m = config.linear_stiffness, config.linear_damping, config.linear_mass
-        self._rate = config.sample_rate
+        self.arrays = (
+            np.array([config.linear_stiffness, config.linear_damping, config.linear_mass, config.sample_rate]),
+            np.zeros(1),  # the velocity of the last step
+        )
         self.voltage = 0.0
         self.reset()
 
@@ -353,13 +421,32 @@ class LinearSpecimen:
     def reset(self, x: float = 0.0) -> None:
         """At rest at ``x`` (m)."""
         del x
-        self._v = 0.0
+        self.arrays[1][0] = 0.0
 
     def step(self, x: float, v: float) -> float:
         """The force (N) at displacement ``x`` (m) and velocity ``v`` (m/s), resisting the motion."""
-        acceleration = (v - self._v) * self._rate
-        self._v = v
-        return self._m * acceleration + self._c * v + self._k * x
+        return linear_specimen_step(*self.arrays, x, v)
+
+
+@kernel
+def linear_specimen_step(constants: FloatArray, state: FloatArray, x: float, v: float) -> float:
+    """One sample of :class:`LinearSpecimen`: ``m (v - v_prev) fs + c v + k x``; ``state`` keeps v."""
+    k, c, m, rate = constants[0], constants[1], constants[2], constants[3]
+    acceleration = (v - state[0]) * rate
+    state[0] = v
+    return m * acceleration + c * v + k * x
+
+
+#: :func:`specimen_force`'s number for each specimen.
+SPECIMEN_KINDS = {SpecimenKind.BOUC_WEN: 0, SpecimenKind.LINEAR: 1}
+
+
+@kernel
+def specimen_force(kind: int, constants: FloatArray, state: FloatArray, x: float, v: float, voltage: float) -> float:
+    """The step of the specimen of kind ``kind`` (:data:`SPECIMEN_KINDS`), given its ``arrays``."""
+    if kind == 0:
+        return bouc_wen_step(constants, state, x, v, voltage)
+    return linear_specimen_step(constants, state, x, v)
 
 
 def make_specimen(config: MRDamperConfig) -> MRDamper | LinearSpecimen:
@@ -386,10 +473,20 @@ class LoadCell:
 
     def __init__(self, config: MRDamperConfig) -> None:
         self.config = config
+        self.noise = NoiseStream(config.load_cell_noise, config.sample_rate, config.seed, LOAD_CELL_STREAM)
+        converter = config.load_cell
+        #: What :func:`load_cell_reading` is given: gain, zero, offset, the converter's step and half range.
+        self.constants = np.array([config.load_cell_gain, 0.0, config.load_cell_offset, converter.step, converter.top])
         self.zero = config.rest_force if config.load_cell_tare else 0.0
-        self._noise = NoiseStream(config.load_cell_noise, config.sample_rate, config.seed, LOAD_CELL_STREAM)
-        self._q = config.load_cell.step
-        self._top = 2 ** (config.load_cell.bits - 1)
+
+    @property
+    def zero(self) -> float:
+        """The force that reads as zero, N."""
+        return float(self.constants[1])
+
+    @zero.setter
+    def zero(self, force: float) -> None:
+        self.constants[1] = force
 
     def tare(self, force: float) -> None:
         """Make ``force`` read as zero (the lab zeroes the load cell with the specimen mounted)."""
@@ -397,11 +494,14 @@ class LoadCell:
 
     def reset(self) -> None:
         """The noise sequence from its start."""
-        self._noise.reset()
+        self.noise.reset()
 
     def measure(self, f: float) -> float:
         """The reading of the true force ``f`` (N)."""
-        c = self.config
-        q, top = self._q, self._top
-        count = math.floor((c.load_cell_gain * (f - self.zero) + c.load_cell_offset + self._noise.next()) / q + 0.5)
-        return (top - 1 if count >= top else -top if count < -top else count) * q
+        return load_cell_reading(self.constants, f, self.noise.next())
+
+
+@kernel
+def load_cell_reading(constants: FloatArray, f: float, noise: float) -> float:
+    """The converter's reading of ``gain (f - zero) + offset + noise`` (:class:`LoadCell`'s ``constants``)."""
+    return converter_reading(constants[0] * (f - constants[1]) + constants[2] + noise, constants[3], constants[4])

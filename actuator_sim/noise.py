@@ -23,6 +23,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from riac_msgs_py.compiled import kernel
+
 #: Samples made at a time.
 BLOCK = 4096
 
@@ -138,6 +140,20 @@ class NoiseStream:
         self._index = i + 1
         return self._block[i]
 
+    def take(self, count: int) -> NDArray[np.float64]:
+        """The next ``count`` samples at once: what ``count`` calls of :meth:`next` give, leaving the same state."""
+        out = np.empty(count)
+        filled = 0
+        while filled < count:
+            if self._index == len(self._block):
+                self._block = self._make(BLOCK).tolist()
+                self._index = 0
+            chunk = self._block[self._index : self._index + count - filled]
+            out[filled : filled + len(chunk)] = chunk
+            filled += len(chunk)
+            self._index += len(chunk)
+        return out
+
     def _make(self, count: int) -> NDArray[np.float64]:
         spec = self.spec
         out = self._rng.standard_normal(count) * spec.white_std
@@ -175,9 +191,18 @@ class Quantizer:
         """One count: ``2 full_scale / 2^bits``."""
         return 2.0 * self.full_scale / 2.0**self.bits
 
+    @property
+    def top(self) -> float:
+        """Half the counts, ``2^(bits - 1)``: the readings are ``-top .. top - 1`` steps."""
+        return float(2 ** (self.bits - 1))
+
     def __call__(self, value: float) -> float:
         """The converter's reading of ``value``."""
-        q = self.step
-        top = 2 ** (self.bits - 1)
-        count = math.floor(value / q + 0.5)
-        return (top - 1 if count >= top else -top if count < -top else count) * q
+        return converter_reading(value, self.step, self.top)
+
+
+@kernel
+def converter_reading(value: float, step: float, top: float) -> float:
+    """An ideal converter's reading of ``value``: rounded to a whole number of ``step``, clipped to -top .. top - 1."""
+    count = math.floor(value / step + 0.5)
+    return (top - 1.0 if count >= top else -top if count < -top else count) * step

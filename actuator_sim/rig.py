@@ -13,14 +13,26 @@ equilibrium with the damper's rest force (the accumulator's -k1 x0), the load ce
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
-from actuator_sim.actuator import ActuatorConfig, ServoHydraulicActuator
-from actuator_sim.mr_damper import LinearSpecimen, LoadCell, MRDamper, MRDamperConfig, make_specimen
+from actuator_sim.actuator import PISTON_V, PISTON_X, ActuatorConfig, ServoHydraulicActuator, servo_step
+from actuator_sim.mr_damper import (
+    SPECIMEN_KINDS,
+    LinearSpecimen,
+    LoadCell,
+    MRDamper,
+    MRDamperConfig,
+    load_cell_reading,
+    make_specimen,
+    specimen_force,
+)
+from riac_msgs_py.compiled import kernel
 from riac_msgs_py.parameters import ParameterSet
+
+FloatArray = NDArray[np.float64]
 
 
 class Rig(Protocol):
@@ -46,11 +58,6 @@ class SimulatedRig:
         The specimen; None: no specimen; the load cell reads zero force (its noise only).
     load_cell : LoadCell
         Tared on the damper at rest when its config says so; on zero without a damper.
-
-    Attributes
-    ----------
-    last_force_true : float
-        The specimen's true force of the last step, N.
     """
 
     def __init__(
@@ -62,6 +69,17 @@ class SimulatedRig:
         self.sample_rate = actuator.config.sample_rate
         if damper is None:
             load_cell.tare(0.0)
+        if damper is not None and not isinstance(damper, MRDamper | LinearSpecimen):
+            raise TypeError(f'{type(damper).__name__}: the specimen must be an MRDamper or a LinearSpecimen')
+        self._force = np.zeros(1)  # the specimen's true force of the last step
+        self._specimen: tuple[Any, ...] = (
+            (-1, np.zeros(0), np.zeros(0))
+            if damper is None
+            else (SPECIMEN_KINDS[damper.config.specimen], *damper.arrays)
+        )
+        #: What :func:`rig_step` is given, but for the voltage: the actuator's, the specimen's (kind and
+        #: arrays), the load cell's constants and the last true force.
+        self.arrays = (actuator.arrays, self._specimen, load_cell.constants, self._force)
         self.reset()
 
     @classmethod
@@ -83,9 +101,14 @@ class SimulatedRig:
             LoadCell(damper_config),
         )
 
+    @property
+    def last_force_true(self) -> float:
+        """The specimen's true force of the last step, N."""
+        return float(self._force[0])
+
     def reset(self) -> None:
         """Actuator, damper and load cell back to rest (the actuator in equilibrium with the damper's rest force)."""
-        self.last_force_true = self.damper.rest_force if self.damper is not None else 0.0
+        self._force[0] = self.damper.rest_force if self.damper is not None else 0.0
         self.actuator.reset(self.last_force_true)
         if self.damper is not None:
             # At rest at zero: the piston's equilibrium offset under the rest force is a fraction of a
@@ -96,12 +119,45 @@ class SimulatedRig:
 
     def step(self, x_c: float) -> tuple[float, float]:
         """Step 3 of the loop: (x_m, f_e) after the command x_c."""
-        actuator = self.actuator
-        x_m = actuator.step(x_c, self.last_force_true)
         damper = self.damper
-        force = damper.step(actuator.x_piston, actuator.v_piston) if damper is not None else 0.0
-        self.last_force_true = force
-        return x_m, self.load_cell.measure(force)
+        return rig_step(
+            self.actuator.arrays,
+            self._specimen,
+            damper.voltage if damper is not None else 0.0,
+            self.load_cell.constants,
+            self._force,
+            x_c,
+            self.actuator.noise.next(),
+            self.load_cell.noise.next(),
+        )
+
+
+@kernel
+def rig_step(
+    actuator: Any,
+    specimen: Any,
+    voltage: float,
+    load_cell: FloatArray,
+    force: FloatArray,
+    x_c: float,
+    lvdt_noise: float,
+    load_cell_noise: float,
+) -> tuple[float, float]:
+    """One :meth:`SimulatedRig.step`: the actuator under the last force, the specimen, the load cell.
+
+    The actuator's arrays are :attr:`ServoHydraulicActuator.arrays`, the specimen's its kind
+    (-1: none, zero force) and ``arrays``, the load cell's its ``constants``.
+    """
+    x_m = servo_step(actuator, x_c, force[0], lvdt_noise)
+    motion = actuator[5]
+    specimen_kind, specimen_constants, specimen_state = specimen
+    if specimen_kind >= 0:
+        force[0] = specimen_force(
+            specimen_kind, specimen_constants, specimen_state, motion[PISTON_X], motion[PISTON_V], voltage
+        )
+    else:
+        force[0] = 0.0
+    return x_m, load_cell_reading(load_cell, force[0], load_cell_noise)
 
 
 def run_sequence(

@@ -14,6 +14,7 @@ uses a polyphase anti-aliasing filter (``scipy.signal.resample_poly``) instead.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass
@@ -214,7 +215,7 @@ def load_record(name_or_path: str | Path, *, units: str = 'auto') -> GroundMotio
     key = str(name_or_path)
     if key in BUNDLED_RECORDS:
         with resources.as_file(resources.files('numerical_substructure.data') / BUNDLED_RECORDS[key]) as path:
-            motion = read_at2(path, units=units)
+            motion = _read_file(path, units)
         return GroundMotion(key, motion.dt, motion.acceleration, f'bundled {BUNDLED_RECORDS[key]}')
     path = Path(name_or_path)
     if not path.is_file():
@@ -222,9 +223,18 @@ def load_record(name_or_path: str | Path, *, units: str = 'auto') -> GroundMotio
             f'{path}: no such record file; bundled records: {", ".join(BUNDLED_RECORDS)}, '
             'or give the path of a PEER .AT2 or two-column text file'
         )
-    if path.suffix.lower() == '.at2':
-        return read_at2(path, units=units)
-    return read_two_column(path, units=units)
+    return _read_file(path, units)
+
+
+def _read_file(path: Path, units: str) -> GroundMotion:
+    """The record file ``path``, read again only when it changed: a study reads each record for every run."""
+    stat = path.stat()
+    return _read_unchanged(path.resolve(), stat.st_mtime_ns, stat.st_size, units)
+
+
+@functools.lru_cache(maxsize=16)
+def _read_unchanged(path: Path, mtime_ns: int, size: int, units: str) -> GroundMotion:
+    return read_at2(path, units=units) if path.suffix.lower() == '.at2' else read_two_column(path, units=units)
 
 
 def read_at2(path: str | Path, *, units: str = 'auto') -> GroundMotion:

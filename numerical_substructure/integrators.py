@@ -41,13 +41,16 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from numerical_substructure.structure import Frame
+from riac_msgs_py.compiled import kernel, product
+
+FloatArray = NDArray[np.float64]
 
 #: Newmark average-acceleration constants.
 NEWMARK_GAMMA = 0.5
@@ -198,13 +201,8 @@ class Integrator:
     kind : IntegratorKind or str
         ``'cr'`` (default), ``'newmark'`` or ``'zoh'``.
 
-    Attributes
-    ----------
-    x_d, v_d : float
-        Displacement (m) and velocity (m/s) imposed on the specimen at the
-        current step: after ``trial(a_g[i])``, step i's.
-    steps : int
-        Committed steps since the last reset.
+    ``x_d`` and ``v_d`` are what the specimen is imposed at the current step: after
+    ``trial(a_g[i])``, step i's.
     """
 
     def __init__(self, frame: Frame, dt: float, kind: IntegratorKind | str = IntegratorKind.CR) -> None:
@@ -217,18 +215,42 @@ class Integrator:
         n = frame.n_dof
         self._n = n
         self._i_ag = 2 * n
-        self._i_fe = 2 * n + 1
         self._s = np.zeros(2 * n + 2)
-        self._spare = np.zeros(2 * n + 2)
+        self._previous = np.zeros(2 * n + 2)
         self._x0 = np.zeros(n)
         self._v0 = np.zeros(n)
-        self.x_d = 0.0
-        self.v_d = 0.0
-        self.steps = 0
-        self._advance_now = self.maps.advance_first
-        self._parts = tuple(self.maps.committed[k * n : (k + 1) * n] for k in range(3))
-        self._parts_first = tuple(self.maps.committed_first[k * n : (k + 1) * n] for k in range(3))
+        self._specimen = np.zeros(_SPECIMEN_SIZE)
+        self._parts = tuple(np.ascontiguousarray(self.maps.committed[k * n : (k + 1) * n]) for k in range(3))
+        self._parts_first = tuple(
+            np.ascontiguousarray(self.maps.committed_first[k * n : (k + 1) * n]) for k in range(3)
+        )
+        #: The maps from the committed s to the floors' displacements: of step 0, and of the steps after it.
+        self.floor_maps = (self._parts_first[0], self._parts[0])
+        #: What :func:`integrator_commit` is given before the force: the maps and the state, in its order.
+        self.arrays = (
+            np.ascontiguousarray(self.maps.advance_first),
+            np.ascontiguousarray(self.maps.advance),
+            self._s,
+            self._previous,
+            np.zeros(2 * n + 2),
+            self._specimen,
+        )
         self.reset()
+
+    @property
+    def x_d(self) -> float:
+        """Displacement imposed on the specimen at the current step, m."""
+        return float(self._specimen[X_D])
+
+    @property
+    def v_d(self) -> float:
+        """Velocity imposed on the specimen at the current step, m/s."""
+        return float(self._specimen[V_D])
+
+    @property
+    def steps(self) -> int:
+        """Committed steps since the last reset."""
+        return int(self._specimen[STEPS])
 
     def reset(self, x0: ArrayLike | None = None, v0: ArrayLike | None = None) -> None:
         """Start again at t = 0 from rest, or from floor displacements x0 (m) and velocities v0 (m/s)."""
@@ -238,37 +260,30 @@ class Integrator:
         self._s[:] = 0.0
         self._s[:n] = self._x0
         self._s[n : 2 * n] = self._v0
-        self._spare[:] = 0.0
+        self._previous[:] = 0.0
         gamma = self.frame.damper_direction
-        self.x_d = float(gamma @ self._x0)
-        self.v_d = float(gamma @ self._v0)
-        self.steps = 0
-        self._advance_now = self.maps.advance_first
+        self._specimen[X_D] = float(gamma @ self._x0)
+        self._specimen[V_D] = float(gamma @ self._v0)
+        self._specimen[STEPS] = 0.0
 
     def trial(self, a_g: float) -> float:
         """Step i's displacement of the specimen DOF, x_d[i] (m), explicit; a_g[i] in m/s^2."""
         self._s[self._i_ag] = a_g
-        return self.x_d
+        return float(self._specimen[X_D])
 
     def commit(self, f_e: float) -> None:
         """Accept step i with the specimen's measured restoring force f_e[i] (N)."""
-        s = self._s
-        s[self._i_fe] = f_e
-        nxt = self._spare
-        np.dot(self._advance_now, s, out=nxt)
-        self._advance_now = self.maps.advance
-        self.x_d = nxt.item(self._i_ag)
-        self.v_d = nxt.item(self._i_fe)
-        self._spare = s
-        self._s = nxt
-        self.steps += 1
+        integrator_commit(self.arrays, f_e)
 
     def _committed(self, part: int) -> NDArray[np.float64]:
         """Part 0, 1, 2 (x, v, a) of the last committed step."""
-        if self.steps == 0:
+        steps = self.steps
+        if steps == 0:
             return (self._x0, self._v0, np.zeros(self._n))[part].copy()
-        rows = self._parts_first if self.steps == 1 else self._parts
-        return np.asarray(rows[part] @ self._spare)
+        rows = self._parts_first if steps == 1 else self._parts
+        out = np.empty(self._n)
+        product(rows[part], self._previous, out)
+        return out
 
     @property
     def x(self) -> NDArray[np.float64]:
@@ -306,7 +321,7 @@ class Integrator:
             x_d[i] = self.trial(a_g_arr[i])
             v_d[i] = self.v_d
             self.commit(f_e_arr[i])
-            states[i] = self._spare  # step i's [x~, v~, a_g, f_e]
+            states[i] = self._previous  # step i's [x~, v~, a_g, f_e]
         committed = states @ self.maps.committed.T
         if N:
             committed[0] = self.maps.committed_first @ states[0]
@@ -321,6 +336,30 @@ class Integrator:
             a_g_arr.copy(),
             f_e_arr.copy(),
         )
+
+
+# Entries of Integrator._specimen: x_d and v_d of the current step, and the committed steps.
+X_D, V_D, STEPS = range(3)
+_SPECIMEN_SIZE = 3
+
+
+@kernel
+def integrator_commit(arrays: Any, f_e: float) -> None:
+    """:meth:`Integrator.commit` on its ``arrays`` (advance_first, advance, s, previous, scratch, specimen):
+    ``s <- advance s`` with f_e in its last entry (``advance_first`` at step 0).
+
+    ``previous`` keeps the committed step's s, from which its floors are read; ``specimen`` gets the
+    next x_d and v_d (the last two entries of the advanced s) and the step count.
+    """
+    advance_first, advance, s, previous, scratch, specimen = arrays
+    size = s.shape[0]
+    s[size - 1] = f_e
+    product(advance_first if specimen[STEPS] == 0.0 else advance, s, scratch)
+    previous[:] = s
+    s[:] = scratch
+    specimen[X_D] = scratch[size - 2]
+    specimen[V_D] = scratch[size - 1]
+    specimen[STEPS] += 1.0
 
 
 def make_integrator(

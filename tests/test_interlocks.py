@@ -10,6 +10,8 @@ import pytest
 
 from actuator_sim.actuator import ActuatorConfig
 from actuator_sim.interlocks import (
+    FREE_RAMP,
+    FREE_VELOCITY,
     INTERLOCK_PARAMS,
     LIMIT_NAMES,
     Interlock,
@@ -280,23 +282,24 @@ def test_braking_speed_exceeds_the_bound_from_the_free_distance_on(v_bound: floa
 
 
 @pytest.mark.parametrize('changes', [{}, {'acceleration__limit': 2.0}, {'stroke__limit': 0.004}])
-def test_the_free_distance_shortcut_changes_no_command(changes: dict[str, float], monkeypatch: Any) -> None:
+def test_the_free_distance_shortcut_changes_no_command(changes: dict[str, float]) -> None:
     # Random commands over the whole stroke, with clamps and a ramp: bit for bit the same as always braking.
     rng = np.random.default_rng(7)
     stroke = make(**changes).config.stroke
     commands = np.cumsum(rng.normal(0.0, 0.2 * stroke, 3000)).clip(-1.3 * stroke, 1.3 * stroke)
 
-    def outputs() -> list[float]:
+    def outputs(shortcut: bool) -> list[float]:
         interlock = make(
             **{**changes, 'stroke__action': 'clamp', 'velocity__action': 'clamp', 'acceleration__action': 'clamp'}
         )
+        if not shortcut:
+            constants = interlock.arrays[0]
+            constants[FREE_VELOCITY] = constants[FREE_RAMP] = math.inf
         out = [interlock.filter(float(x)) for x in commands]
         interlock.trip('test')
         return out + [interlock.ramp_step() for _ in range(2000)]
 
-    fast = outputs()
-    monkeypatch.setattr('actuator_sim.interlocks.free_distance', lambda *_: math.inf)
-    assert outputs() == fast
+    assert outputs(shortcut=False) == outputs(shortcut=True)
 
 
 def test_interlock_keys_in_the_actuators_own_section_are_taken_and_misspelt_ones_refused(tmp_path: Any) -> None:

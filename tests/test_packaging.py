@@ -53,7 +53,8 @@ def test_package_xml_names_every_dependency_by_its_rosdep_key() -> None:
     expected = {
         'rclpy', 'std_msgs', 'sensor_msgs', 'geometry_msgs', 'diagnostic_msgs', 'rosgraph_msgs', 'rcl_interfaces',
         'builtin_interfaces', 'ament_index_python', 'launch', 'launch_ros', 'python3-numpy', 'python3-scipy',
-        'python3-yaml', 'python3-matplotlib', 'python-control-pip', 'python-slycot-pip', 'python3-rosbags-pip',
+        'python3-yaml', 'python3-matplotlib', 'python3-numba', 'python-control-pip', 'python-slycot-pip',
+        'python3-rosbags-pip',
     }  # fmt: skip
     assert depends == expected
 

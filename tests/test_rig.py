@@ -8,27 +8,12 @@ from actuator_setups import setup_parameters
 
 from actuator_sim.actuator import ACTUATOR_SCHEMA, ActuatorConfig, ServoHydraulicActuator
 from actuator_sim.identification import band_limited_white_noise, frf_h1, response_errors, sampling_correction
-from actuator_sim.mr_damper import MR_DAMPER_SCHEMA, LoadCell, MRDamperConfig
+from actuator_sim.mr_damper import MR_DAMPER_SCHEMA, LinearSpecimen, LoadCell, MRDamperConfig
 from actuator_sim.rig import Rig, SimulatedRig, run_sequence
 from riac_msgs_py.errors import ParameterError
 from riac_msgs_py.parameters import Sourced, node_values
 
 FS = 1024.0
-
-
-class Dashpot:
-    """A linear specimen f = c x' (stands in for the damper to check the CSI against closed form)."""
-
-    rest_force = 0.0
-
-    def __init__(self, damping: float) -> None:
-        self.damping = damping
-
-    def reset(self, x: float = 0.0) -> None:
-        pass
-
-    def step(self, x: float, v: float) -> float:
-        return self.damping * v
 
 
 def command(seconds: float = 4.0) -> np.ndarray:
@@ -102,8 +87,10 @@ def test_csi_matches_linear_specimen_closed_form(damping):
     values = ACTUATOR_SCHEMA.validate({k: Sourced(v, 'test') for k, v in values.items()})
     values.update({'noise.white_std': 0.0, 'lvdt.bits': 52, 'limits.velocity': 10.0})
     actuator_config = ActuatorConfig.from_values(values)
-    damper_config = MRDamperConfig.from_values(MR_DAMPER_SCHEMA.defaults())
-    rig = SimulatedRig(ServoHydraulicActuator(actuator_config), Dashpot(damping), LoadCell(damper_config))  # type: ignore[arg-type]
+    damper_values = MR_DAMPER_SCHEMA.defaults()
+    damper_values.update({'specimen': 'linear', 'linear.damping': damping})  # a dashpot, f = c x'
+    damper_config = MRDamperConfig.from_values(damper_values)
+    rig = SimulatedRig(ServoHydraulicActuator(actuator_config), LinearSpecimen(damper_config), LoadCell(damper_config))
     x_c = band_limited_white_noise(65536, FS, 60.0, 1e-3, np.random.default_rng(0))
     x_m, _ = run_sequence(rig, x_c)
     f, response, _ = frf_h1(x_c, x_m, FS, 4096)

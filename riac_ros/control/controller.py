@@ -23,7 +23,7 @@ continuous design's bandwidth within 10 %.
 
 Every variant (``compensator``) is one discrete state space from (x_d[i],
 x_m[i-1]) to x_c[i]; :class:`Controller` steps it with one matrix product on
-preallocated arrays (about 1 us, independent of the variant up to ~20 states).
+preallocated arrays, compiled (:func:`linear_step`).
 With ``antiwindup.rate_limit`` set, it limits the command's rate to the
 actuator's and conditions its states on the limited command
 (:mod:`riac_ros.control.anti_windup`); the variants without feedback only rate-limit.
@@ -31,13 +31,16 @@ actuator's and conditions its states on the limited command
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import control
 import numpy as np
 import scipy.linalg
 
+from riac_msgs_py.compiled import kernel, product
 from riac_msgs_py.errors import DesignError
 from riac_ros.control.anti_windup import conditioning_gains
 from riac_ros.control.compensators import (
@@ -195,16 +198,18 @@ class Controller:
         self.compensator = compensator
         self.order = n = realizations[-1][0].shape[0]
         self.increment = increment
-        self._matrices = [np.ascontiguousarray(np.block([[a, b], [c, d]]), dtype=float) for a, b, c, d in realizations]
-        self._conditioned = gains is not None
-        if gains is None:
-            self._gains = [np.zeros(n)] * len(realizations)
-        else:
-            self._gains = [np.ascontiguousarray(np.ravel(g), dtype=float) for g in gains]
+        #: [[A, B], [C, D]] of each step from reset (the last one holds), and each one's conditioning gain L.
+        self._schedule = np.ascontiguousarray([np.block([[a, b], [c, d]]) for a, b, c, d in realizations], dtype=float)
+        self._gains = np.zeros((len(realizations), n))
+        if gains is not None:
+            self._gains[:] = [np.ravel(g) for g in gains]
         self._v = np.zeros(n + 2)
         self._w = np.zeros(n + 1)
-        self._next_state = self._w[:n]
-        self._correction = np.zeros(n)
+        self._limit = np.zeros(LIMIT_SIZE)
+        self._limit[INCREMENT] = increment
+        self._limit[CONDITIONED] = 1.0 if gains is not None else 0.0
+        #: What :func:`linear_step` is given before (x_d, x_m), in its order.
+        self.arrays: tuple[Any, ...] = (self._schedule, self._gains, self._v, self._w, self._limit)
         self.reset()
 
     @property
@@ -212,52 +217,68 @@ class Controller:
         """A copy of the controller's state s."""
         return self._v[: self.order].copy()
 
+    @property
+    def limited_steps(self) -> int:
+        """Steps since :meth:`reset` on which the rate limit acted."""
+        return int(self._limit[LIMITED_STEPS])
+
     def reset(self) -> None:
         """Back to rest: zero state and command, first gain of the schedule, no limited step."""
         self._v[:] = 0.0
-        self._x_c = 0.0
-        self.limited_steps = 0
-        self._step = 0
-        self._matrix = self._matrices[0]
-        self._gain = self._gains[0]
-        self._scheduled = len(self._matrices) > 1
+        self._limit[LAST_COMMAND] = 0.0
+        self._limit[LIMITED_STEPS] = 0.0
+        self._limit[STEP] = 0.0
 
     def step(self, x_d: float, x_m: float) -> float:
         """x_c[i] from the desired x_d[i] and the measurement x_m[i-1]; no allocation, never raises."""
-        v = self._v
-        n = self.order
-        v[n] = x_d
-        v[n + 1] = x_m
-        np.dot(self._matrix, v, out=self._w)
-        x_c = self._w.item(n)
-        if self.increment > 0.0:
-            x_c = self._limited(x_c)
-        v[:n] = self._next_state
-        if self._scheduled:
-            self._advance()
-        return x_c
+        return linear_step(self.arrays, x_d, x_m)
 
-    def _limited(self, u: float) -> float:
-        """The rate-limited command; where the limit acts, the next state conditioned on it."""
-        low, high = self._x_c - self.increment, self._x_c + self.increment
-        if low <= u <= high:
-            self._x_c = u
-            return u
-        x_c = high if u > high else low
-        if self._conditioned:
-            np.multiply(self._gain, x_c - u, out=self._correction)
-            np.add(self._next_state, self._correction, out=self._next_state)
-        self.limited_steps += 1
-        self._x_c = x_c
-        return x_c
 
-    def _advance(self) -> None:
-        self._step += 1
-        if self._step < len(self._matrices):
-            self._matrix = self._matrices[self._step]
-            self._gain = self._gains[self._step]
-        else:
-            self._scheduled = False
+# Entries of Controller._limit: the last command x_c[i-1], the increment, whether the limit
+# conditions the states (1.0) or not, the steps on which it acted, and the steps since reset.
+LAST_COMMAND, INCREMENT, CONDITIONED, LIMITED_STEPS, STEP = range(5)
+LIMIT_SIZE = 5
+
+
+@kernel
+def linear_step(arrays: Any, x_d: float, x_m: float) -> float:
+    """One sample of :class:`Controller`: ``w = [[A, B], [C, D]] [s, x_d, x_m]``, then the rate limit.
+
+    ``arrays`` are the controller's: schedule, gains, v, w, limit.  The matrix and gain are the step's
+    of the schedule (the last one once it is over); ``v`` holds [s, x_d, x_m] and gets the next state.
+    """
+    schedule, gains, v, w, limit = arrays
+    k = min(int(limit[STEP]), schedule.shape[0] - 1)
+    limit[STEP] += 1.0
+    n = v.shape[0] - 2
+    v[n] = x_d
+    v[n + 1] = x_m
+    product(schedule[k], v, w)
+    x_c = w[n]
+    if limit[INCREMENT] > 0.0:
+        x_c = rate_limited(limit, x_c, gains[k], w)
+    v[:n] = w[:n]
+    return x_c
+
+
+@kernel
+def rate_limited(limit: Matrix, u: float, gain: Matrix, next_state: Matrix) -> float:
+    """The rate-limited command for ``u`` (``limit`` of :class:`Controller`, updated).
+
+    Where the limit acts and conditions the states, ``next_state[:n] += L (x_c - u)``.
+    """
+    increment = limit[INCREMENT]
+    low, high = limit[LAST_COMMAND] - increment, limit[LAST_COMMAND] + increment
+    if low <= u <= high:
+        limit[LAST_COMMAND] = u
+        return u
+    x_c = high if u > high else low
+    if limit[CONDITIONED] > 0.0:
+        for k in range(gain.shape[0]):
+            next_state[k] += gain[k] * (x_c - u)
+    limit[LIMITED_STEPS] += 1.0
+    limit[LAST_COMMAND] = x_c
+    return x_c
 
 
 def design_controller(config: ControllerConfig) -> ControllerDesign:
@@ -326,11 +347,17 @@ def design_controller(config: ControllerConfig) -> ControllerDesign:
 def make_controller(config: ControllerConfig) -> Controller:
     """The configured variant, ready to step; the H-infinity design only when the variant uses it."""
     if config.compensator in FEEDBACK_VARIANTS:
-        return design_controller(config).make()
+        return _designed(config).make()
     if config.compensator is Compensator.ATS:
         return adaptive_controller(config)
     realization = compensator_realization(config, config.compensator)
     return Controller([realization], config.compensator, config.command_increment)
+
+
+@functools.lru_cache(maxsize=8)
+def _designed(config: ControllerConfig) -> ControllerDesign:
+    """:func:`design_controller`, once per config in a process: a study runs one design on many rigs."""
+    return design_controller(config)
 
 
 def compensator_realization(config: ControllerConfig, compensator: Compensator) -> Realization:

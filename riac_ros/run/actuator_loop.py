@@ -27,25 +27,27 @@ from riac_ros.control.controller import Controller
 
 
 class ActuatorState(Protocol):
-    """What a simulated actuator tells of itself after each step, as ``ServoHydraulicActuator`` does.
+    """What a simulated actuator tells of itself after each step, as ``ServoHydraulicActuator`` does."""
 
-    Attributes
-    ----------
-    x_piston, v_piston : float
-        The true piston displacement (m) and velocity (m/s), what the specimen feels.
-    saturated : bool
-        Whether a limit of the actuator acted on the last step.
-    saturated_steps : int
-        Steps on which a limit acted since the reset.
-    saturation_counts : dict of str to int
-        Sub-steps on which each limit acted, by name.
-    """
+    @property
+    def x_piston(self) -> float:
+        """The true piston displacement, m: what the specimen feels."""
 
-    x_piston: float
-    v_piston: float
-    saturated: bool
-    saturated_steps: int
-    saturation_counts: dict[str, int]
+    @property
+    def v_piston(self) -> float:
+        """The true piston velocity, m/s."""
+
+    @property
+    def saturated(self) -> bool:
+        """Whether a limit of the actuator acted on the last step."""
+
+    @property
+    def saturated_steps(self) -> int:
+        """Steps on which a limit acted since the reset."""
+
+    @property
+    def saturation_counts(self) -> dict[str, int]:
+        """Sub-steps on which each limit acted, by name."""
 
 
 def simulated_actuator(rig: Rig) -> ActuatorState | None:

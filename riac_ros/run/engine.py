@@ -11,7 +11,9 @@ The loop is the paper's section 2.1, step by step (``t_i = i / sample_rate``):
 4. the substructure commits step i with F_E[i].
 
 Steps 2 and 3 are one :class:`~riac_ros.run.actuator_loop.ActuatorLoop` step, the step order that
-tuning and the studies run too.
+tuning and the studies run too.  The loop itself is compiled (:mod:`riac_ros.run.offline_kernel`):
+it calls the kernels that the objects' own ``step`` methods call, in that order, without Python
+between them, and gives what stepping the objects gives, bit for bit (``tests/test_offline_kernel.py``).
 
 The ROS nodes wrap the very same objects and call them in the same order, so a lockstep ROS run
 of the same parameters gives the same numbers.
@@ -25,7 +27,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from actuator_sim.interlocks import interlock_from_parameters
+from actuator_sim.interlocks import TRIP_CODES, interlock_from_parameters
 from actuator_sim.mr_damper import MRDamperConfig, make_specimen
 from actuator_sim.rig import SimulatedRig
 from numerical_substructure.complete_reference import complete_reference
@@ -35,6 +37,7 @@ from riac_msgs_py.parameters import ParameterSet
 from riac_ros.control.config import ControllerConfig
 from riac_ros.control.controller import make_controller
 from riac_ros.run.actuator_loop import ActuatorLoop
+from riac_ros.run.offline_kernel import closed_loop, controller_arguments
 from riac_ros.run.summary import RunHistory
 
 FloatArray = NDArray[np.float64]
@@ -76,29 +79,41 @@ def run_offline(
     saturated = np.empty(steps, dtype=bool)
 
     integrator.reset()
-    actuator = rig.actuator
-    step = loop.step
+    kind, linear, ats = controller_arguments(loop.controller)
+    actuator_arrays, specimen, load_cell, force = rig.arrays
+    voltage = rig.damper.voltage if rig.damper is not None else 0.0
+    noise = (rig.actuator.noise.take(steps), rig.load_cell.noise.take(steps))
+    feedback = np.zeros(2)  # x_m[i-1], f_e[i-1]: zero before the first step
+    records = (x_d, x_c, x_m, x_piston, v_piston, f_e, f_true, floors, saturated)
     fault = ''
     started = time.perf_counter()
-    for i in range(steps):
-        desired = integrator.trial(float(a_g[i]))
-        measured, force = step(desired)
-        if loop.tripped is not None:
-            fault = f'{loop.fault_cause()} (step {i})'
-            steps = i
+    for start in range(0, steps, progress_every):
+        reached, trip, value = closed_loop(
+            start,
+            min(start + progress_every, steps),
+            a_g,
+            integrator.arrays,
+            integrator.floor_maps,
+            kind,
+            linear,
+            ats,
+            loop.interlock.arrays,
+            actuator_arrays,
+            specimen,
+            voltage,
+            load_cell,
+            force,
+            noise,
+            feedback,
+            records,
+        )
+        if trip:
+            loop.interlock.trip_on(TRIP_CODES[trip], value)
+            fault = f'{loop.fault_cause()} (step {reached})'
+            steps = reached
             break
-        integrator.commit(force)
-        x_d[i] = desired
-        x_c[i] = loop.x_c
-        x_m[i] = measured
-        x_piston[i] = actuator.x_piston
-        v_piston[i] = actuator.v_piston
-        f_e[i] = force
-        f_true[i] = rig.last_force_true
-        floors[i] = integrator.x
-        saturated[i] = actuator.saturated
-        if progress is not None and (i + 1) % progress_every == 0:
-            progress(i + 1, steps)
+        if progress is not None and reached % progress_every == 0:
+            progress(reached, steps)
     wall = time.perf_counter() - started
     return RunHistory(
         sample_rate=structure_config.sample_rate,

@@ -1,0 +1,40 @@
+"""Compiled step kernels: the one place that says how riac compiles its per-sample numerics.
+
+A core's step (the actuator's sub-steps, the damper's Bouc-Wen solve, a controller's product)
+is a few dozen floating-point operations, which CPython spends tens of microseconds on; a study
+steps them hundreds of millions of times.  :func:`kernel` compiles such a function with numba
+(LLVM) on its first call and caches the machine code beside the module, so that later processes
+load it.  The compiled code does the same IEEE operations in the same order as the Python source
+(no ``fastmath``: no reassociation, no fused multiply-add), so a kernel gives the numbers its
+source gives, bit for bit; ``NUMBA_DISABLE_JIT=1`` runs the source itself.
+
+A kernel takes floats, ints and preallocated numpy arrays, writes its state into those arrays,
+and returns a float: nothing is allocated per call.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
+import numba
+
+Function = TypeVar('Function', bound=Callable[..., Any])
+
+
+def kernel(function: Function) -> Function:
+    """``function`` compiled in nopython mode on its first call, cached on disk, without the GIL."""
+    return cast(Function, numba.njit(cache=True, nogil=True)(function))
+
+
+@kernel
+def product(matrix: Any, vector: Any, out: Any) -> None:
+    """``out = matrix @ vector``, each row summed left to right from 0.0 (the same digits on every machine).
+
+    BLAS's product sums in an order of its own, which depends on the library and its threads.
+    """
+    for row in range(matrix.shape[0]):
+        total = 0.0
+        for column in range(matrix.shape[1]):
+            total += matrix[row, column] * vector[column]
+        out[row] = total
