@@ -47,7 +47,7 @@ from scipy import linalg
 from actuator_sim.noise import NoiseSpec, NoiseStream, Quantizer, converter_reading, read_psd_file
 from actuator_sim.plant_models import PhysicalParameters, PlantModel, is_hurwitz, plant_from_coefficients
 from actuator_sim.transfer_system import TRANSFER_SYSTEM_KEYS, TransferSystemSetting
-from riac_msgs_py.compiled import kernel
+from riac_msgs_py.compiled import kernel, warm_up
 from riac_msgs_py.config import SampleRateSetting, SeedSetting, setting
 from riac_msgs_py.paper import EQ33_SETUP_A, NOISE_LINES
 from riac_msgs_py.parameters import DEFAULT_SOURCE, VALUES_SOURCE, Schema
@@ -435,6 +435,7 @@ class ServoHydraulicActuator:
         self.noise = NoiseStream(config.noise, config.sample_rate, config.seed, LVDT_STREAM)
         #: What :func:`servo_step` is given before the command: the model and the state, in its order.
         self.arrays = (self._model, self._constants, self._state, self._spare, self._delay, self._motion, self._counts)
+        warm_up(servo_step, self.arrays, 0.0, 0.0, 0.0)
         self.reset()
 
     def reset(self, f_e: float = 0.0) -> None:

@@ -34,7 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from actuator_sim.actuator import ACTUATOR_SCHEMA, NODE, ActuatorConfig
-from riac_msgs_py.compiled import kernel
+from riac_msgs_py.compiled import kernel, warm_up
 from riac_msgs_py.config import SampleRateSetting, setting
 from riac_msgs_py.parameters import ParameterSet, Schema
 from riac_msgs_py.status import StatusKey
@@ -225,6 +225,8 @@ class Interlock:
         self._counts = np.zeros(len(LIMIT_NAMES) + 1, dtype=np.int64)  # clamps by limit, then the steps
         #: What :func:`interlock_filter` is given before (x_c, f_e).
         self.arrays = (self._constants, self._motion, self._counts)
+        warm_up(interlock_filter, self.arrays, 0.0, 0.0)
+        warm_up(interlock_move, self._constants, self._motion, 0.0, 0.0, 0.0, 1.0, 0.0, math.nan)  # the ramp's
         self.reset()
 
     def reset(self, x_c: float = 0.0) -> None:

@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from actuator_sim.noise import NoiseSpec, NoiseStream, Quantizer, converter_reading
-from riac_msgs_py.compiled import kernel
+from riac_msgs_py.compiled import kernel, warm_up
 from riac_msgs_py.config import SampleRateSetting, SeedSetting, setting
 from riac_msgs_py.status import NodeName
 
@@ -222,6 +222,7 @@ class MRDamper:
         self._state = np.zeros(_STATE_SIZE)
         #: What :func:`specimen_force` is given after the kind: the parameters and the state.
         self.arrays = (self._constants, self._state)
+        warm_up(bouc_wen_step, *self.arrays, 0.0, 0.0, 0.0)
         self.voltage = config.voltage
         self.reset()
 
@@ -410,6 +411,7 @@ class LinearSpecimen:
             np.array([config.linear_stiffness, config.linear_damping, config.linear_mass, config.sample_rate]),
             np.zeros(1),  # the velocity of the last step
         )
+        warm_up(linear_specimen_step, *self.arrays, 0.0, 0.0)
         self.voltage = 0.0
         self.reset()
 
@@ -478,6 +480,7 @@ class LoadCell:
         #: What :func:`load_cell_reading` is given: gain, zero, offset, the converter's step and half range.
         self.constants = np.array([config.load_cell_gain, 0.0, config.load_cell_offset, converter.step, converter.top])
         self.zero = config.rest_force if config.load_cell_tare else 0.0
+        warm_up(load_cell_reading, self.constants, 0.0, 0.0)
 
     @property
     def zero(self) -> float:

@@ -29,7 +29,7 @@ from actuator_sim.mr_damper import (
     make_specimen,
     specimen_force,
 )
-from riac_msgs_py.compiled import kernel
+from riac_msgs_py.compiled import kernel, warm_up
 from riac_msgs_py.parameters import ParameterSet
 
 FloatArray = NDArray[np.float64]
@@ -80,6 +80,7 @@ class SimulatedRig:
         #: What :func:`rig_step` is given, but for the voltage: the actuator's, the specimen's (kind and
         #: arrays), the load cell's constants and the last true force.
         self.arrays = (actuator.arrays, self._specimen, load_cell.constants, self._force)
+        warm_up(rig_step, *self.arrays[:2], 0.0, *self.arrays[2:], 0.0, 0.0, 0.0)
         self.reset()
 
     @classmethod

@@ -362,8 +362,9 @@ def _header_units(header: list[tuple[int, str, bool]], path: Path, units: str) -
 
     The column names are the header lines of words (not comments) and the comment just before the
     data (``numpy.savetxt``'s header); a title or a note in an earlier comment is not read.  A
-    bracketed word there that is no unit riac reads is refused, and so (not a comment) is a unit
-    outside brackets.  Without a stated unit the record is in ``units``, m/s^2 for ``'auto'``.
+    bracketed word there that is no unit riac reads is refused, and so is a unit outside brackets
+    (``# time_s accel_g`` too: read as m/s^2 it would be 9.81 x too small).  Without a stated unit
+    the record is in ``units``, m/s^2 for ``'auto'``.
     """
     stated: dict[str, str] = {}  # unit -> where it was stated
     for index, (number, text, comment) in enumerate(header):
@@ -385,7 +386,7 @@ def _header_units(header: list[tuple[int, str, bool]], path: Path, units: str) -
                     'time and one of g, m/s^2, m/s2, cm/s^2, gal, mm/s^2 (in brackets) for the acceleration, '
                     'or no unit and the record units given (record_units)'
                 )
-        if units == 'auto' and not comment and not found:
+        if units == 'auto' and not found:  # the column names, as a header line or as the comment before the data
             outside = _BRACKETED.sub(' ', text).replace('_', ' ')
             named = [word for word in _UNIT_WORDS.findall(outside) if word.lower() in HEADER_UNITS]
             if named:

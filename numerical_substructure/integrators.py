@@ -48,7 +48,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from numerical_substructure.structure import Frame
-from riac_msgs_py.compiled import kernel, product
+from riac_msgs_py.compiled import kernel, product, warm_up
 
 FloatArray = NDArray[np.float64]
 
@@ -235,6 +235,8 @@ class Integrator:
             np.zeros(2 * n + 2),
             self._specimen,
         )
+        warm_up(integrator_commit, self.arrays, 0.0)
+        warm_up(product, self._parts[0], self._previous, np.zeros(n))
         self.reset()
 
     @property

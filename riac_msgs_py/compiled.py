@@ -9,7 +9,9 @@ load it.  The compiled code does the same IEEE operations in the same order as t
 source gives, bit for bit; ``NUMBA_DISABLE_JIT=1`` runs the source itself.
 
 A kernel takes floats, ints and preallocated numpy arrays, writes its state into those arrays,
-and returns a float: nothing is allocated per call.
+and returns a float: nothing is allocated per call.  Compiling one takes about a second, loading it
+from the cache a few tens of milliseconds: each core calls :func:`warm_up` when it is built, so that
+neither happens at the first sample of a run, where a node's watchdog would see a stall.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar, cast
 
 import numba
+import numpy as np
 
 Function = TypeVar('Function', bound=Callable[..., Any])
 
@@ -38,3 +41,19 @@ def product(matrix: Any, vector: Any, out: Any) -> None:
         for column in range(matrix.shape[1]):
             total += matrix[row, column] * vector[column]
         out[row] = total
+
+
+def warm_up(function: Callable[..., Any], *arguments: Any) -> None:
+    """Compile ``function`` for these arguments' types (or load it from the cache) now, by a call on copies.
+
+    The arrays (also inside tuples) are copied, so nothing of the caller's state changes.
+    """
+    function(*(_copy(argument) for argument in arguments))
+
+
+def _copy(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, tuple):
+        return tuple(_copy(item) for item in value)
+    return value

@@ -93,6 +93,15 @@ def test_a_header_unit_that_cannot_be_read_is_refused_naming_the_header(
         assert word in message
 
 
+def test_a_unit_outside_brackets_in_the_comment_before_the_data_is_refused(tmp_path: Path) -> None:
+    # numpy.savetxt writes its header as a comment: "# time_s accel_g" would otherwise be read as m/s^2.
+    path = tmp_path / 'saved.txt'
+    path.write_text('# time_s accel_g\n0 0.1\n0.01 0.2\n')
+    with pytest.raises(RecordError, match=r"saved\.txt:1: the header 'time_s accel_g' names 'g' outside brackets"):
+        load_record(path)
+    assert read_two_column(path, units='g').pga == pytest.approx(0.2 * STANDARD_GRAVITY)
+
+
 def test_record_units_that_contradict_the_header_are_refused(tmp_path: Path) -> None:
     path = _record(tmp_path, 'time (s),accel (g)')
     with pytest.raises(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
 import subprocess
 import sys
@@ -130,5 +132,27 @@ def test_the_full_report_on_two_workers_takes_at_most_0_6_of_its_serial_time(sch
     serial_s = clock.perf_counter() - started
     started = clock.perf_counter()
     spread = reproduce(options, execution=Execution(scheduler=scheduler, progress=False))
-    assert clock.perf_counter() - started <= 0.6 * serial_s
+    spread_s = clock.perf_counter() - started
+    print(f'the full report: serially {serial_s:.0f} s, on two workers {spread_s:.0f} s ({spread_s / serial_s:.2f})')
+    assert spread_s <= 0.6 * serial_s
     assert len(spread.monte_carlo) == len(serial.monte_carlo)
+
+
+def _dies_once(task: tuple[str, int]) -> int:
+    """x^2, after the worker of the first task 0 kills itself (SIGKILL: no clean-up, as a crashed host)."""
+    marker, x = task
+    if x == 0 and not os.path.exists(marker):
+        Path(marker).touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return x * x
+
+
+def test_a_task_whose_worker_is_lost_runs_again_elsewhere(scheduler: str, tmp_path: Path) -> None:
+    marker = str(tmp_path / 'a worker was killed')
+    tasks = [(marker, x) for x in range(6)]
+    assert run_tasks(_dies_once, tasks, Execution(scheduler=scheduler, progress=False)) == [x * x for x in range(6)]
+    assert Path(marker).exists()
+    from distributed import Client
+
+    with Client(scheduler, timeout=30) as client:
+        client.wait_for_workers(2, timeout=60)  # the killed worker's nanny started it again, for the tests after

@@ -38,7 +38,7 @@ import numpy as np
 import scipy.signal
 from numpy.typing import NDArray
 
-from riac_msgs_py.compiled import kernel
+from riac_msgs_py.compiled import kernel, warm_up
 from riac_ros.control.compensators import pass_through_realization
 from riac_ros.control.config import Compensator, ControllerConfig
 from riac_ros.control.controller import INCREMENT, Controller, rate_limited
@@ -115,6 +115,7 @@ class AdaptiveTimeSeries(Controller):
             self._limit,
             self._gains[0],
         )
+        warm_up(ats_step, self.arrays, 0.0, 0.0)
 
     def reset(self) -> None:
         """Back to rest and to the start coefficients, the fit emptied."""

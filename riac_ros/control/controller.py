@@ -40,7 +40,7 @@ import control
 import numpy as np
 import scipy.linalg
 
-from riac_msgs_py.compiled import kernel, product
+from riac_msgs_py.compiled import kernel, product, warm_up
 from riac_msgs_py.errors import DesignError
 from riac_ros.control.anti_windup import conditioning_gains
 from riac_ros.control.compensators import (
@@ -210,6 +210,7 @@ class Controller:
         self._limit[CONDITIONED] = 1.0 if gains is not None else 0.0
         #: What :func:`linear_step` is given before (x_d, x_m), in its order.
         self.arrays: tuple[Any, ...] = (self._schedule, self._gains, self._v, self._w, self._limit)
+        warm_up(linear_step, self.arrays, 0.0, 0.0)
         self.reset()
 
     @property

@@ -474,10 +474,6 @@ def _differences_section(reproduction: Reproduction) -> list[str]:
         '- Setup B damper on: the simulator puts a passive damper on the Eq. 35 actuator; identified, that plant '
         "differs from the paper's Eq. 36 (a passive load cannot speed an actuator up).",
         "- Fig. 6: the paper's three W are not given; ours are chosen to meet the tracking bands its text names.",
-        '- inverse_compensation and polynomial_extrapolation take their delay estimate from feedforward.delay, '
-        'the residual delay of the H-infinity loop, while without feedback they face '
-        "the bare actuator's own lag (several times larger in setup A): they under-compensate, so their J1 here "
-        'is that of the shipped configuration, not of a tuned one.',
     ]
     study = reproduction.setups.get('setup_b')
     if study is not None and max(study.bare_actuator_radius.values()) >= 1.0:
