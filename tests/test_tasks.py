@@ -138,19 +138,21 @@ def test_the_full_report_on_two_workers_takes_at_most_0_6_of_its_serial_time(sch
     assert len(spread.monte_carlo) == len(serial.monte_carlo)
 
 
-def _dies_once(task: tuple[str, int]) -> int:
-    """x^2, after the worker of the first task 0 kills itself (SIGKILL: no clean-up, as a crashed host)."""
-    marker, x = task
-    if x == 0 and not os.path.exists(marker):
-        Path(marker).touch()
-        os.kill(os.getpid(), signal.SIGKILL)
-    return x * x
-
-
 def test_a_task_whose_worker_is_lost_runs_again_elsewhere(scheduler: str, tmp_path: Path) -> None:
+    def dies_once(task: tuple[str, int]) -> int:
+        """x^2, after the worker of the first task 0 kills itself (SIGKILL: no clean-up, as a crashed host).
+
+        A local function goes to the workers by value (cloudpickle); they cannot import this test module.
+        """
+        marker, x = task
+        if x == 0 and not os.path.exists(marker):
+            Path(marker).touch()
+            os.kill(os.getpid(), signal.SIGKILL)
+        return x * x
+
     marker = str(tmp_path / 'a worker was killed')
     tasks = [(marker, x) for x in range(6)]
-    assert run_tasks(_dies_once, tasks, Execution(scheduler=scheduler, progress=False)) == [x * x for x in range(6)]
+    assert run_tasks(dies_once, tasks, Execution(scheduler=scheduler, progress=False)) == [x * x for x in range(6)]
     assert Path(marker).exists()
     from distributed import Client
 
