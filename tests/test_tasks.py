@@ -11,6 +11,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from riac_ros.studies.reproduce.study import quick_options, reproduce
@@ -104,7 +105,7 @@ def test_a_study_grid_is_the_same_to_the_last_digit_serially_and_on_two_workers(
     )
 
 
-@pytest.mark.slow  # about 6 min here: the quick reproduction serially, then on two workers
+# about 1 min here: the quick reproduction serially, then on two workers
 def test_reproduce_quick_is_the_same_serially_and_on_two_workers(scheduler: str) -> None:
     from riac_ros.studies.reproduce.study import find_records
 
@@ -118,6 +119,13 @@ def test_reproduce_quick_is_the_same_serially_and_on_two_workers(scheduler: str)
 
     assert exact(spread.runs) == exact(serial.runs)
     assert exact(spread.monte_carlo) == exact(serial.monte_carlo)
+    for setup, study in serial.setups.items():  # each setup's study is a task too
+        on_a_worker = spread.setups[setup]
+        assert repr(on_a_worker.summary) == repr(study.summary)
+        assert repr(on_a_worker.identification_errors) == repr(study.identification_errors)
+        for compensator, noise in study.noise.items():
+            for psd in ('frequency', 'piston', 'measured'):
+                assert np.array_equal(getattr(on_a_worker.noise[compensator], psd), getattr(noise, psd))
 
 
 @pytest.mark.slow

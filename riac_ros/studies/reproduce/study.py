@@ -181,30 +181,41 @@ def reproduce(
 ) -> Reproduction:
     """Run every study; ``progress`` gets one line per stage.
 
-    The Table III cases and the Monte Carlo samples are independent tasks (:func:`table3_task`,
-    :func:`monte_carlo_task`), run as ``execution`` says (default: a local Dask cluster); each is a
-    pure function of its arguments, so the results do not depend on where they ran.
+    Each setup's study, the Table III cases and the Monte Carlo samples are independent tasks
+    (:func:`setup_study`, :func:`table3_task`, :func:`monte_carlo_task`), run as ``execution`` says
+    (default: a local Dask cluster); each is a pure function of its arguments, so the results do not
+    depend on where they ran.
     """
     execution = execution or Execution()
     started = time.perf_counter()
     progress('Fig. 6: three loop shapes on the illustrative plant')
     loop_shapes = loop_shape_tradeoff()
-    setups = {}
-    for setup in SETUPS:
-        progress(f'{setup}: identification, design, poles, noise')
-        setups[setup] = setup_study(setup, options)
     cases = [(options, setup, case, damper) for setup in SETUPS for case in RECORDS for damper in ('on', 'off')]
     samples = [(options, setup, k) for setup in SETUPS for k in range(options.monte_carlo_samples)]
-    progress(f'Table III ({len(cases)} cases) and the Monte Carlo ({len(samples)} drawn rigs)')
-    tasks: list[tuple[str, tuple[Any, ...]]] = [('table3', c) for c in cases] + [('monte_carlo', s) for s in samples]
+    progress(
+        f'each setup ({len(SETUPS)}: identification, design, poles, noise), Table III ({len(cases)} cases) '
+        f'and the Monte Carlo ({len(samples)} drawn rigs)'
+    )
+    tasks: list[tuple[str, tuple[Any, ...]]] = [
+        *(('setup', (setup, options)) for setup in SETUPS),
+        *(('table3', c) for c in cases),
+        *(('monte_carlo', s) for s in samples),
+    ]
     results = run_tasks(_task, tasks, execution, 'riac reproduce')
+    setups: dict[str, SetupStudy] = {}
     runs: list[dict[str, Any]] = []
     histories: dict[str, RunHistory] = {}
     monte_carlo: list[dict[str, Any]] = []
-    for (kind, arguments), (rows, history) in zip(tasks, results, strict=True):
-        (runs if kind == 'table3' else monte_carlo).extend(rows)
-        if history is not None:
-            histories[arguments[2].name] = history
+    for (kind, arguments), result in zip(tasks, results, strict=True):
+        if kind == 'setup':
+            setups[arguments[0]] = result
+        elif kind == 'table3':
+            rows, history = result
+            runs.extend(rows)
+            if history is not None:
+                histories[arguments[2].name] = history
+        else:
+            monte_carlo.extend(result)
     return Reproduction(
         options, loop_shapes, setups, runs, monte_carlo, histories, wall_s=time.perf_counter() - started
     )
@@ -285,9 +296,12 @@ def run_row(
     }
 
 
-def _task(item: tuple[str, tuple[Any, ...]]) -> tuple[list[dict[str, Any]], RunHistory | None]:
+def _task(item: tuple[str, tuple[Any, ...]]) -> Any:
+    """One task of :func:`reproduce`: a setup's study, a Table III case or a Monte Carlo sample."""
     kind, arguments = item
-    return table3_task(*arguments) if kind == 'table3' else (monte_carlo_task(*arguments), None)
+    if kind == 'setup':
+        return setup_study(*arguments)
+    return table3_task(*arguments) if kind == 'table3' else monte_carlo_task(*arguments)
 
 
 def table3_task(
