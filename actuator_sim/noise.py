@@ -128,6 +128,7 @@ class NoiseStream:
         self._phases = self._rng.uniform(0.0, 2.0 * math.pi, len(self.spec.line_frequencies))
         self._zi = np.zeros(len(self._taps) - 1) if self._taps is not None else None
         self._start = 0
+        self._samples = np.zeros(0)  # the current block, and the same as a list for next()
         self._block: list[float] = []
         self._index = 0
 
@@ -135,7 +136,7 @@ class NoiseStream:
         """The next sample."""
         i = self._index
         if i == len(self._block):
-            self._block = self._make(BLOCK).tolist()
+            self._new_block()
             i = 0
         self._index = i + 1
         return self._block[i]
@@ -146,13 +147,17 @@ class NoiseStream:
         filled = 0
         while filled < count:
             if self._index == len(self._block):
-                self._block = self._make(BLOCK).tolist()
-                self._index = 0
-            chunk = self._block[self._index : self._index + count - filled]
-            out[filled : filled + len(chunk)] = chunk
-            filled += len(chunk)
-            self._index += len(chunk)
+                self._new_block()
+            chunk = self._samples[self._index : self._index + count - filled]
+            out[filled : filled + chunk.size] = chunk
+            filled += chunk.size
+            self._index += chunk.size
         return out
+
+    def _new_block(self) -> None:
+        self._samples = self._make(BLOCK)
+        self._block = self._samples.tolist()
+        self._index = 0
 
     def _make(self, count: int) -> NDArray[np.float64]:
         spec = self.spec

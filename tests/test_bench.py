@@ -113,7 +113,7 @@ def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict[str, Any], Pat
 
 def test_quick_bench_has_every_key(quick: tuple[dict[str, Any], Path]) -> None:
     summary, out = quick
-    assert set(summary) == {'machine', 'sizes', 'measures', 'offline_breakdown', 'failures', 'out'}
+    assert set(summary) == {'machine', 'sizes', 'measures', 'failures', 'out'}
     assert set(summary['measures']) == MEASURE_KEYS
     for key, item in summary['measures'].items():
         assert set(item) == MEASURE_FIELDS, key
@@ -165,16 +165,6 @@ def test_quick_bench_bridge_real_time_accounts_for_every_tick_and_pairs_j1(
     )
     latency = [measures[f'{key}_latency_{p}_us']['median'] for p in ('p50', 'p90', 'p99', 'max')]
     assert latency == sorted(latency)
-
-
-def test_offline_breakdown_accounts_for_the_whole_step(quick: tuple[dict[str, Any], Path]) -> None:
-    summary = quick[0]
-    breakdown = summary['offline_breakdown']
-    assert set(breakdown) == {'controller', 'rig', 'integrator', 'interlock', 'engine'}
-    assert sum(part['share'] for part in breakdown.values()) == pytest.approx(1.0)
-    step = summary['measures']['offline_step_us']['median']
-    assert sum(part['us'] for part in breakdown.values()) == pytest.approx(step)
-    assert breakdown['controller']['us'] == summary['measures']['controller_step_us.riac']['median']
 
 
 def test_quick_bench_kept_the_runs_bags(quick: tuple[dict[str, Any], Path]) -> None:

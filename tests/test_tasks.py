@@ -35,8 +35,17 @@ def _free_port() -> int:
 
 
 @pytest.fixture(scope='module')
-def scheduler() -> Iterator[str]:
-    """``dask scheduler`` and two ``dask worker`` processes on loopback, started as separate processes."""
+def scheduler(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """``dask scheduler`` and two ``dask worker`` processes on loopback, started as separate processes.
+
+    They read a Dask config file that holds riac's worker config (``studies.tasks.WORKER_CONFIG``),
+    as the README says to start a cluster of one's own.
+    """
+    config = tmp_path_factory.mktemp('dask-config')
+    (config / 'riac.yaml').write_text(
+        'distributed:\n  nanny:\n    pre-spawn-environ:\n      MALLOC_TRIM_THRESHOLD_: null\n'
+    )
+    env = {**os.environ, 'DASK_CONFIG': str(config)}
     # this interpreter's dask (a `dask` on PATH may be another venv's Python: the CI runs 3.11 and 3.12)
     dask = [sys.executable, '-m', 'dask']
     port = _free_port()
@@ -46,6 +55,7 @@ def scheduler() -> Iterator[str]:
             [*dask, 'scheduler', '--host', '127.0.0.1', '--port', str(port), '--no-dashboard'],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
+            env=env,
         )
     ]
     time.sleep(3.0)
@@ -55,6 +65,7 @@ def scheduler() -> Iterator[str]:
                 [*dask, 'worker', address, '--nthreads', '1', '--no-dashboard', '--host', '127.0.0.1'],
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
+                env=env,
             )
         )
     from distributed import Client

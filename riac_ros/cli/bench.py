@@ -30,8 +30,6 @@ JSON (``--json``), stable keys:
     ``bridge_realtime_<kind>_{fresh,predicted,held}_fraction`` (of the target's ticks),
     ``bridge_realtime_<kind>_latency_{p50,p90,p99,max}_us`` (the loop's step) and
     ``bridge_realtime_<kind>_faulted``;
-- ``offline_breakdown``: ``controller``, ``rig``, ``integrator``, ``interlock``, ``engine`` ->
-  ``us`` (median cost per step) and ``share`` (of the offline engine's step);
 - ``failures``: one line per ROS run that broke (fault in lockstep, hang, incomplete bag) and
   was left out of the samples (the command fails when every run of one kind broke);
 - ``out``: the directory of the runs' bags and ``bench.json`` (null without ``--out``).
@@ -102,7 +100,6 @@ def run(args: argparse.Namespace) -> int:
         'machine': machine(),
         'sizes': {**asdict(sizes), 'quick': bool(args.quick)},
         'measures': {key: m.as_dict() for key, m in result.measures.items()},
-        'offline_breakdown': result.offline_breakdown,
         'failures': result.failures,
         'out': None if args.out is None else str(args.out),
     }
@@ -137,13 +134,6 @@ def _text(summary: dict[str, Any]) -> str:
             f'{item["label"]:<46} {item["unit"]:<9} {_number(item["median"]):>10} {spread:>21} {goal:>10} '
             f'{_number(item["goal_ratio"]):>7}{mark}'
         )
-    lines.append(
-        'offline step, where the time goes: '
-        + ', '.join(
-            f'{name} {part["us"]:.2f} us ({100 * part["share"]:.0f} %)'
-            for name, part in summary['offline_breakdown'].items()
-        )
-    )
     lines += [f'broken run (left out): {failure}' for failure in summary['failures']]
     if summary['out']:
         lines.append(f'output: {summary["out"]}')

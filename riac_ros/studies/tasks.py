@@ -11,6 +11,12 @@ between the parent and a process started with ``OMP_NUM_THREADS=1``, as Dask's n
 Without a scheduler address a ``distributed.LocalCluster`` starts with one single-threaded worker
 process per core; with one (``tcp://host:8786``) the tasks go to that cluster.  Every task is
 retried :data:`RETRIES` times, so a lost worker's task runs again elsewhere.
+
+The local cluster's workers start without the ``MALLOC_TRIM_THRESHOLD_=65536`` that Dask's nanny
+sets by default (:data:`WORKER_CONFIG`): with it, glibc hands freed memory back to the system at
+every turn, and a Monte Carlo task of ``riac reproduce`` took 1.28 x as long (measured on this 2-core
+VM, in a process pool with and without the variable).  A cluster of one's own is started the same
+way by a Dask config file holding :data:`WORKER_CONFIG` (README: studies on a cluster).
 """
 
 from __future__ import annotations
@@ -30,6 +36,9 @@ RETRIES = 2
 
 #: Width of the progress bar, characters.
 BAR_WIDTH = 30
+
+#: Dask config for the workers: the nanny sets no malloc trim threshold (module docstring).
+WORKER_CONFIG = {'distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_': None}
 
 
 @dataclass(frozen=True)
@@ -107,16 +116,18 @@ def run_tasks(
             results.append(single(task))
             bar.advance()
         return results
+    import dask
     from distributed import Client, LocalCluster, as_completed
 
     cluster: Any = None
     if execution.scheduler is None:
-        cluster = LocalCluster(
-            n_workers=execution.workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-        )
+        with dask.config.set(WORKER_CONFIG):
+            cluster = LocalCluster(
+                n_workers=execution.workers or os.cpu_count() or 1,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+            )
     client = Client(cluster if cluster is not None else execution.scheduler)
     try:
         futures = client.map(single, list(tasks), retries=RETRIES, pure=False)

@@ -283,25 +283,6 @@ def offline_measures(parameter_set: ParameterSet, sizes: BenchSizes) -> list[Mea
     ]
 
 
-def offline_breakdown(measures: Mapping[str, Measure], parameter_set: ParameterSet) -> dict[str, dict[str, float]]:
-    """Where the offline step goes: each component's median cost (us) and its share of the step.
-
-    The components are the configured ones (compensator, integrator kind); ``engine`` is the rest
-    of the measured step (the loop, history arrays, interlock bookkeeping not in ``filter``).
-    """
-    compensator = ControllerConfig.from_parameters(parameter_set).compensator
-    kind = SubstructureConfig.from_parameters(parameter_set).integrator
-    step = measures['offline_step_us'].median
-    parts = {
-        'controller': measures[f'controller_step_us.{compensator}'].median,
-        'rig': measures['rig_step_us'].median,
-        'integrator': measures[f'integrator_step_us.{kind}'].median,
-        'interlock': measures['interlock_step_us'].median,
-    }
-    parts['engine'] = step - sum(parts.values())
-    return {name: {'us': cost, 'share': cost / step} for name, cost in parts.items()}
-
-
 # --- floors: a bare deadline loop, a UDP round trip ----------------------------------------------
 def deadline_loop_miss_rate(steps: int, rate: float = GOAL_RATE) -> float:
     """Fraction of steps of a bare Python loop paced against absolute deadlines that miss by a period.
@@ -660,10 +641,9 @@ def floor_measures(sizes: BenchSizes) -> list[Measure]:
 
 @dataclass(frozen=True)
 class BenchResult:
-    """What ``riac bench`` measured: the measures by key, the offline step's breakdown, broken runs."""
+    """What ``riac bench`` measured: the measures by key, and the broken runs."""
 
     measures: dict[str, Measure]
-    offline_breakdown: dict[str, dict[str, float]]
     failures: list[str]
 
 
@@ -686,4 +666,4 @@ def run_bench(
     failures: list[str] = []
     measures += ros_measures(parameter_set, sizes, workdir, failures, progress)
     by_key = {m.key: m for m in measures}
-    return BenchResult(by_key, offline_breakdown(by_key, parameter_set), failures)
+    return BenchResult(by_key, failures)
