@@ -116,7 +116,7 @@
       excitation: 1.0e-5           # CHOSEN (m): below this RMS the coefficients stay near their start
     model_based:
       filter_frequency: 150.0      # CHOSEN (Hz), as setup A: the inverse of plant.* made proper
-      feedback_gain: 0.0           # CHOSEN, as setup A (riac tune --compensator model_based not yet run on setup B)
+      feedback_gain: 2.0           # MEASURED: the smallest J1 of 0, 0.25, 0.5, 1, 2 (BLWN J1 0.534 -> 0.422), the grid's top
     compensator: riac              # riac | hinf | hinf_lqe | inverse_compensation | polynomial_extrapolation | ats | model_based | none
 
 # actuator, setup B (Purdue IISL: small, fast actuator, Shore Western SC6000, Speedgoat). Status per NUMBERS.md.
