@@ -424,7 +424,7 @@ class ServoHydraulicActuator:
                 config.stroke_limit,
                 float(config.substeps),
                 config.lvdt.step,
-                float(2 ** (config.lvdt.bits - 1)),
+                config.lvdt.top,
             ]
         )
         self._state = np.zeros(n)

@@ -440,13 +440,14 @@ def linear_specimen_step(constants: FloatArray, state: FloatArray, x: float, v: 
 
 
 #: :func:`specimen_force`'s number for each specimen.
-SPECIMEN_KINDS = {SpecimenKind.BOUC_WEN: 0, SpecimenKind.LINEAR: 1}
+SPECIMEN_KINDS = {kind: number for number, kind in enumerate(SpecimenKind)}
+_BOUC_WEN = SPECIMEN_KINDS[SpecimenKind.BOUC_WEN]
 
 
 @kernel
 def specimen_force(kind: int, constants: FloatArray, state: FloatArray, x: float, v: float, voltage: float) -> float:
     """The step of the specimen of kind ``kind`` (:data:`SPECIMEN_KINDS`), given its ``arrays``."""
-    if kind == 0:
+    if kind == _BOUC_WEN:
         return bouc_wen_step(constants, state, x, v, voltage)
     return linear_specimen_step(constants, state, x, v)
 

@@ -197,7 +197,6 @@ class Controller:
     ) -> None:
         self.compensator = compensator
         self.order = n = realizations[-1][0].shape[0]
-        self.increment = increment
         #: [[A, B], [C, D]] of each step from reset (the last one holds), and each one's conditioning gain L.
         self._schedule = np.ascontiguousarray([np.block([[a, b], [c, d]]) for a, b, c, d in realizations], dtype=float)
         self._gains = np.zeros((len(realizations), n))

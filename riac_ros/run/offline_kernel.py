@@ -4,7 +4,7 @@
 docstring gives the order) on the arrays of the cores, each step calling the very kernels that
 the cores' own ``step`` methods call (:mod:`riac_msgs_py.compiled`), in the order of
 :class:`~riac_ros.run.actuator_loop.ActuatorLoop`; so it gives, bit for bit, what stepping the
-objects one by one gives (``tests/test_engine.py`` checks that), without Python between the kernels.
+objects one by one gives (``tests/test_offline_kernel.py`` checks that), without Python between the kernels.
 
 It stops at the step whose command trips the interlock, before the rig moves, and says which trip
 and why: the caller trips the interlock object (:data:`actuator_sim.interlocks.TRIP_CODES`).
@@ -23,7 +23,7 @@ from actuator_sim.rig import rig_step
 from numerical_substructure.integrators import STEPS, X_D, integrator_commit
 from riac_msgs_py.compiled import kernel, product
 from riac_ros.control.ats import AdaptiveTimeSeries, ats_step
-from riac_ros.control.controller import LIMIT_SIZE, Controller, linear_step
+from riac_ros.control.controller import Controller, linear_step
 
 FloatArray = NDArray[np.float64]
 
@@ -31,19 +31,14 @@ FloatArray = NDArray[np.float64]
 LINEAR, ATS = 0, 1
 
 
-#: Arrays of the types of each kind's ``arrays``, given for the kind a run does not use.
-_UNUSED_LINEAR = (np.zeros((1, 1, 1)), np.zeros((1, 1)), np.zeros(3), np.zeros(2), np.zeros(LIMIT_SIZE))
-_UNUSED_ATS = (
-    np.zeros(10),
-    np.zeros(3),
-    np.zeros(13),
-    np.zeros((3, 3)),
-    np.zeros(3),
-    np.zeros(3),
-    np.zeros((3, 4)),
-    np.zeros(LIMIT_SIZE),
-    np.zeros(1),
-)
+def _unused(*dimensions: int) -> tuple[FloatArray, ...]:
+    """Arrays of these numbers of dimensions: numba types arrays by dtype and dimensions alone."""
+    return tuple(np.zeros((1,) * ndim) for ndim in dimensions)
+
+
+#: Arrays of the types of each kind's ``arrays``, given for the kind a run does not use (never read).
+_UNUSED_LINEAR = _unused(3, 2, 1, 1, 1)
+_UNUSED_ATS = _unused(1, 1, 1, 2, 1, 1, 2, 1, 1)
 
 
 def controller_arguments(controller: Controller) -> tuple[int, tuple[Any, ...], tuple[Any, ...]]:
