@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 from numerical_substructure.integrators import make_integrator
 from numerical_substructure.pacing import Begin, Commit, DeadlinePacer, Fault, garbage_collection_paused
 from numerical_substructure.substructure_config import SUBSTRUCTURE_SCHEMA, SubstructureConfig
-from riac_msgs_py.cdr import JointStateEncoder, decode_joint_state, encode_clock
+from riac_msgs_py.cdr import JointStateDecoder, JointStateEncoder, encode_clock
 from riac_msgs_py.node_support import RiacNode, check_finite, run_node, watchdog_period
 from riac_msgs_py.parameters import Param, Schema
 from riac_msgs_py.qos import clock_qos, loop_qos
@@ -79,6 +79,7 @@ class SubstructureNode(RiacNode):
         self.response_publisher = self.create_publisher(JointState, Topic.RESPONSE.value, loop_qos())
         self.publish_clock: bool = self.values['clock.publish']
         self.clock_publisher = self.create_publisher(Clock, Topic.CLOCK.value, clock_qos())
+        self.force = JointStateDecoder(JOINT_NAMES[Topic.FORCE], self.sample_rate)
         self.force_subscription = self.create_subscription(
             JointState, Topic.FORCE.value, self.force_callback, loop_qos(), raw=True
         )
@@ -171,7 +172,7 @@ class SubstructureNode(RiacNode):
         self._last_force = time.monotonic()
         self._forces_seen = True
         try:
-            message = decode_joint_state(data, self.sample_rate)
+            message = self.force.decode(data)
         except ValueError as exc:
             self.raise_fault(f'unreadable force message: {exc}')
             return

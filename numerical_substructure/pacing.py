@@ -34,7 +34,12 @@ class PacingClock(Protocol):
 
 
 class WallClock:
-    """``time.perf_counter``, with a sleep that spins its last :attr:`SPIN` seconds."""
+    """``time.perf_counter``, with a sleep that spins its last :attr:`SPIN` seconds without holding the GIL.
+
+    The pacer is a thread beside the executor's: a spin in Python would hold the GIL (for
+    CPython's switch interval at a time) while the executor's callbacks wait to run the very step
+    whose deadline it spins for. Each turn of the spin is a ``time.sleep(0)``, which lets them.
+    """
 
     #: Seconds spun rather than slept before a deadline (``time.sleep`` overshoots).
     SPIN = 2e-4
@@ -46,12 +51,12 @@ class WallClock:
         return time.perf_counter()
 
     def sleep_until(self, deadline: float) -> None:
-        """Sleep most of the way, then spin the last :attr:`SPIN` seconds."""
+        """Sleep most of the way, then spin the last :attr:`SPIN` seconds (yielding the GIL at each turn)."""
         remaining = deadline - time.perf_counter()
         if remaining - self.SPIN > self.SHORTEST_SLEEP:
             time.sleep(remaining - self.SPIN)
         while time.perf_counter() < deadline:
-            pass
+            time.sleep(0)
 
 
 @dataclass(frozen=True, slots=True)

@@ -146,6 +146,75 @@ class JointStateEncoder:
         )
 
 
+class JointStateDecoder:
+    """Read the messages of one loop topic: those in the layout of its :class:`JointStateEncoder` in one unpacking.
+
+    A message of another layout (other joint names or counts, another ``frame_id``, such as the
+    step index of bags written before :data:`riac_msgs_py.stepping.FRAME_ID`) is read by
+    :func:`decode_joint_state`, with the same result. Padding bytes, which rclpy leaves
+    uninitialized, and the bytes Fast DDS adds after the message are not looked at.
+
+    Parameters
+    ----------
+    names, sample_rate, effort
+        As the topic's :class:`JointStateEncoder`'s.
+    """
+
+    def __init__(self, names: Sequence[str], sample_rate: float, *, effort: bool = True) -> None:
+        self.sample_rate = sample_rate
+        n = len(names)
+        m = n if effort else 0
+        frame = FRAME_ID.encode() + b'\0'
+        # the header skipped, then: sec, nanosec, frame_id (length, bytes), the name count, each name
+        fields = f'<{_HEADER}xiII{len(frame)}s'
+        fixed: list[object] = [len(frame), frame]
+        offset = 12 + len(frame)  # past the header, as CDR aligns
+        for text in (None, *(name.encode() + b'\0' for name in names)):
+            pad = _padding(offset, 4)
+            fields += f'{pad}xI'
+            offset += pad + 4
+            if text is None:
+                fixed.append(n)
+            else:
+                fields += f'{len(text)}s'
+                offset += len(text)
+                fixed += [len(text), text]
+        for count in (n, n, m):
+            pad = _padding(offset, 4)
+            fields += f'{pad}xI'
+            offset += pad + 4
+            if count:
+                pad = _padding(offset, 8)
+                fields += f'{pad}x{count}d'
+                offset += pad + 8 * count
+        self._layout = struct.Struct(fields)
+        self._fixed = tuple(fixed)
+        first = 2 + len(fixed)  # the position count's index in the unpacked values
+        self._spans = (first, first + 1 + n, first + 2 + 2 * n)  # each array's count
+        self._counts = (n, n, m)
+
+    def decode(self, raw: bytes) -> JointStateValues:
+        """The step index and arrays of ``raw``, as :func:`decode_joint_state` gives them.
+
+        Raises
+        ------
+        ValueError
+            As :func:`decode_joint_state`.
+        """
+        layout = self._layout
+        if len(raw) >= layout.size and raw[:2] == ENCAPSULATION[:2]:
+            values = layout.unpack_from(raw)
+            p, v, e = self._spans
+            if values[2:p] == self._fixed and (values[p], values[v], values[e]) == self._counts:
+                return JointStateValues(
+                    step_from_stamp(values[0], values[1], self.sample_rate),
+                    values[p + 1 : v],
+                    values[v + 1 : e],
+                    values[e + 1 :],
+                )
+        return decode_joint_state(raw, self.sample_rate)
+
+
 def decode_joint_state(raw: bytes, sample_rate: float) -> JointStateValues:
     """The step index and arrays of a serialized JointState (little-endian CDR).
 

@@ -9,7 +9,11 @@ load it.  The compiled code does the same IEEE operations in the same order as t
 source gives, bit for bit; ``NUMBA_DISABLE_JIT=1`` runs the source itself.
 
 A kernel takes floats, ints and preallocated numpy arrays, writes its state into those arrays,
-and returns a float: nothing is allocated per call.  Compiling one takes about a second, loading it
+and returns a float: nothing is allocated per call.  It keeps the GIL: a call lasts about a
+microsecond, and releasing the GIL for it (numba's ``nogil``) handed it, at every call, to
+whichever thread was waiting (a node's bag writer, the real-time pacer), so that a node's step
+waited for that thread's turn: in a composed lockstep run the MR damper's step took 43 us with
+``nogil`` and 9 us without (2.4 us called alone).  Compiling one takes about a second, loading it
 from the cache a few tens of milliseconds: each core calls :func:`warm_up` when it is built, so that
 neither happens at the first sample of a run, where a node's watchdog would see a stall.
 """
@@ -26,8 +30,8 @@ Function = TypeVar('Function', bound=Callable[..., Any])
 
 
 def kernel(function: Function) -> Function:
-    """``function`` compiled in nopython mode on its first call, cached on disk, without the GIL."""
-    return cast(Function, numba.njit(cache=True, nogil=True)(function))
+    """``function`` compiled in nopython mode on its first call, cached on disk (the GIL kept)."""
+    return cast(Function, numba.njit(cache=True)(function))
 
 
 @kernel

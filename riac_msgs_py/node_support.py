@@ -31,7 +31,7 @@ from rclpy.task import Future
 from rclpy.timer import Timer
 from sensor_msgs.msg import JointState
 
-from riac_msgs_py.cdr import JointStateEncoder, JointStateValues, decode_joint_state
+from riac_msgs_py.cdr import JointStateDecoder, JointStateEncoder, JointStateValues
 from riac_msgs_py.errors import ParameterError
 from riac_msgs_py.messages import status_message, status_values
 from riac_msgs_py.parameters import Schema, Sourced, load_parameter_files, node_values
@@ -56,7 +56,7 @@ from riac_msgs_py.status import (
 from riac_msgs_py.step_join import LatencyStats, StepInputs
 from riac_msgs_py.stepping import step_stamp
 from riac_msgs_py.stop_signals import StopSignals
-from riac_msgs_py.topics import JOINT_NAMES, Topic
+from riac_msgs_py.topics import JOINT_NAMES, Topic, carries_effort
 
 #: Seconds between two looks at a stop request while spinning.
 STOP_POLL = 0.05
@@ -367,7 +367,7 @@ class SteppedNode(RiacNode):
     """A node that runs one core step per message of its trigger topic.
 
     Subclasses call :meth:`setup_inputs` and implement :meth:`compute_step`. The inputs are
-    subscribed serialized (``raw=True``) and read by :func:`riac_msgs_py.cdr.decode_joint_state`;
+    subscribed serialized (``raw=True``) and read by a :class:`riac_msgs_py.cdr.JointStateDecoder`;
     they are joined by :class:`StepInputs`; a non-finite or unreadable input is a fault; a watchdog
     faults the node when any of its input topics has been silent for ``watchdog.timeout`` seconds
     (in real time at most ``timing.late_fault_steps`` sample periods; see :meth:`watchdog_callback`)
@@ -412,14 +412,14 @@ class SteppedNode(RiacNode):
         name = topic.value
         last_arrival = self._last_arrival
         put = self.inputs.put
-        sample_rate = self.sample_rate
+        decode = JointStateDecoder(JOINT_NAMES[topic], self.sample_rate, effort=carries_effort(topic)).decode
 
         def callback(data: bytes) -> None:
             if self.ended or self.fault is not None:
                 return
             last_arrival[name] = time.monotonic()
             try:
-                message = decode_joint_state(data, sample_rate)
+                message = decode(data)
             except ValueError as exc:
                 self.raise_fault(f'unreadable {name} message: {exc}')
                 return

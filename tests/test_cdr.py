@@ -13,8 +13,9 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from riac_msgs_py import cdr
 from riac_msgs_py.bag import TYPESTORE
-from riac_msgs_py.cdr import JointStateEncoder, decode_joint_state, encode_clock
+from riac_msgs_py.cdr import JointStateDecoder, JointStateEncoder, decode_joint_state, encode_clock
 from riac_msgs_py.messages import LoopPublisherMessage
 from riac_msgs_py.stepping import FRAME_ID, step_stamp
 from riac_msgs_py.topics import JOINT_NAMES, MESSAGE_TYPES, RECORDED_TOPICS, Topic, carries_effort, floor_names
@@ -88,6 +89,50 @@ def test_decoder_reads_rclpy_and_rosbags_bytes(topic: Topic, names: tuple[str, .
             assert values.position == tuple(position)
             assert values.velocity == tuple(velocity)
             assert values.effort == tuple(effort)
+
+
+@pytest.mark.parametrize(('topic', 'names'), NAMES, ids=[f'{t}-{len(n)}' for t, n in NAMES])
+def test_a_topic_decoder_reads_its_layout_in_one_unpacking_as_the_general_reader_does(
+    topic: Topic, names: tuple[str, ...], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    effort = carries_effort(topic)
+    decoder = JointStateDecoder(names, FS, effort=effort)
+    builder = LoopPublisherMessage(topic, FS, names)
+    messages = []
+    for step in STEPS:
+        position, velocity, values = arrays(len(names), step)
+        if not effort:
+            values = []
+        messages += [
+            serialize_message(builder.fill(step, position, velocity, values)),  # rclpy: padding not zeroed
+            rosbags_bytes(step, names, position, velocity, values),
+        ]
+    expected = [decode_joint_state(raw, FS) for raw in messages]
+    # the fast path alone: the general reader is not called for the topic's own layout
+    monkeypatch.setattr(cdr, 'decode_joint_state', lambda raw, rate: pytest.fail('general reader called'))
+    assert [decoder.decode(raw) for raw in messages] == expected
+
+
+def _joint_state(frame_id: str, names: list[str], position: list[float], effort: list[float]) -> bytes:
+    message = JointState(name=names, position=position, velocity=[0.5] * len(position), effort=effort)
+    message.header.frame_id = frame_id
+    message.header.stamp.sec, message.header.stamp.nanosec = step_stamp(4321, FS)
+    return bytes(serialize_message(message))
+
+
+@pytest.mark.parametrize(
+    'raw',
+    [
+        _joint_state('4321', ['f_e', 'f_true'], [1.0, 2.0], [3.0, 4.0]),  # an older bag's: the step in frame_id
+        _joint_state(FRAME_ID, ['f_x', 'f_true'], [1.0, 2.0], [3.0, 4.0]),  # other names of the same length
+        _joint_state(FRAME_ID, ['f_e', 'f_true'], [1.0, 2.0], []),  # no effort
+        _joint_state(FRAME_ID, ['f_e'], [1.0], [3.0]),  # one joint
+        _joint_state(FRAME_ID, ['f_e', 'f_true', 'x'], [1.0, 2.0, 5.0], [3.0, 4.0, 6.0]),
+    ],
+    ids=['step-in-frame-id', 'other-names', 'no-effort', 'fewer-joints', 'more-joints'],
+)
+def test_a_topic_decoder_reads_other_layouts_as_the_general_reader_does(raw: bytes) -> None:
+    assert JointStateDecoder(JOINT_NAMES[Topic.FORCE], FS).decode(raw) == decode_joint_state(raw, FS)
 
 
 @pytest.mark.parametrize(('topic', 'names'), NAMES, ids=[f'{t}-{len(n)}' for t, n in NAMES])
@@ -172,6 +217,11 @@ def test_wrong_array_length_is_refused() -> None:
 def test_bad_bytes_are_refused(raw: bytes, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         decode_joint_state(raw, FS)
+    with pytest.raises(ValueError, match=match):
+        JointStateDecoder(('x_d',), FS).decode(raw)
+    big_endian = b'\x00\x00' + JointStateEncoder(('x_d',), FS).encode(77, [1.0])[2:]  # of the layout's size
+    with pytest.raises(ValueError, match='little-endian'):
+        JointStateDecoder(('x_d',), FS).decode(big_endian)
 
 
 @pytest.mark.parametrize('step', STEPS)

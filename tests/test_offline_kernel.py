@@ -95,3 +95,32 @@ def test_the_compiled_loop_equals_the_objects_stepped_one_by_one(case: str) -> N
         assert np.array_equal(getattr(history, name), expected[name]), name
     if case == 'an interlock stops the run':
         assert 'velocity' in fault
+
+
+def test_every_kernel_keeps_the_gil() -> None:
+    # Releasing it for a microsecond's call hands it to any waiting thread (a bag writer, the pacer)
+    # at every step: see riac_msgs_py.compiled.
+    import importlib
+
+    from numba.core.registry import CPUDispatcher
+
+    modules = [
+        'riac_msgs_py.compiled',
+        'actuator_sim.actuator',
+        'actuator_sim.mr_damper',
+        'actuator_sim.noise',
+        'actuator_sim.interlocks',
+        'actuator_sim.rig',
+        'riac_ros.control.controller',
+        'riac_ros.control.ats',
+        'numerical_substructure.integrators',
+        'riac_ros.run.offline_kernel',
+    ]
+    kernels = {
+        f'{name}.{attribute}': value
+        for name in modules
+        for attribute, value in vars(importlib.import_module(name)).items()
+        if isinstance(value, CPUDispatcher) and value.py_func.__module__ == name
+    }
+    assert len(kernels) >= 10
+    assert [name for name, kernel in kernels.items() if kernel.targetoptions.get('nogil')] == []

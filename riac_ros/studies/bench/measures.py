@@ -383,7 +383,7 @@ def ros_run(
         raise RiacError(f'ROS run in {workdir} left no complete bag (timeout {timeout:g} s): {exc}') from exc
 
 
-def rclpy_floor_run(steps: int, sample_rate: float) -> float:
+def rclpy_floor_run(steps: int, sample_rate: float, floors: int = 1) -> float:
     """Steps/s of the rclpy floor (:mod:`riac_ros.studies.bench.rclpy_floor`) over ``steps`` steps.
 
     Raises
@@ -395,7 +395,7 @@ def rclpy_floor_run(steps: int, sample_rate: float) -> float:
 
     try:
         return rclpy_floor_steps_per_second(
-            steps, sample_rate, RUN_TIMEOUT_BASE + RUN_TIMEOUT_PER_S * steps / sample_rate
+            steps, sample_rate, RUN_TIMEOUT_BASE + RUN_TIMEOUT_PER_S * steps / sample_rate, floors
         )
     except RuntimeError as exc:
         raise RiacError(str(exc)) from exc
@@ -534,7 +534,7 @@ def ros_measures(
             'ROS lockstep composed and its rclpy floor',
             lambda d: {
                 **ros_lockstep_run(lockstep_set, d, processes=False),
-                'floor_steps_per_s': rclpy_floor_run(floor_steps, sample_rate),
+                'floor_steps_per_s': rclpy_floor_run(floor_steps, sample_rate, lockstep_config.dofs),
             },
         ),
         'processes': ('ROS lockstep multi-process', lambda d: ros_lockstep_run(processes_set, d, processes=True)),

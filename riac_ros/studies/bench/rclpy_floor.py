@@ -5,7 +5,7 @@ The same node names, topics, QoS (:func:`riac_msgs_py.qos.loop_qos`), message ty
 executor (one ``EventsExecutor`` in this process) as a composed lockstep run, in the same order
 each step:
 
-- ``numerical_substructure``: force[i-1] in; desired[i] and response[i] out;
+- ``numerical_substructure``: force[i-1] in; desired[i], response[i] and ``/clock`` out;
 - ``riac_controller``: desired[i] and measured[i-1] in; command[i] out;
 - ``actuator``: command[i] and force[i-1] in; measured[i], piston[i] and applied[i] out;
 - ``mr_damper``: piston[i] in; force[i] out;
@@ -28,12 +28,13 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from riac_msgs_py.cdr import JointStateEncoder
-from riac_msgs_py.qos import loop_qos
+from riac_msgs_py.cdr import JointStateEncoder, encode_clock
+from riac_msgs_py.qos import clock_qos, loop_qos
 from riac_msgs_py.status import PACING_NODE, NodeName
-from riac_msgs_py.topics import JOINT_NAMES, RECORDED_TOPICS, Topic, carries_effort
+from riac_msgs_py.topics import JOINT_NAMES, RECORDED_TOPICS, Topic, carries_effort, floor_names
 from riac_ros.run.domain import DomainLease
 
 #: Node -> (input topic -> lag: 0 = the step's own message, -1 = the previous step's), output topics.
@@ -57,6 +58,7 @@ class ForwardingNode(Node):
         steps: int,
         sample_rate: float,
         context: rclpy.Context,
+        floors: int = 1,
     ) -> None:
         super().__init__(name, context=context)
         self.steps = steps
@@ -66,14 +68,13 @@ class ForwardingNode(Node):
         self._lags = dict(inputs)
         qos = loop_qos()
         self._outputs = [
-            (
-                self.create_publisher(JointState, topic.value, qos),
-                JointStateEncoder(JOINT_NAMES[topic], sample_rate, effort=carries_effort(topic)).encode(
-                    0, (0.0,) * len(JOINT_NAMES[topic])
-                ),
-            )
+            (self.create_publisher(JointState, topic.value, qos), _message(topic, sample_rate, floors))
             for topic in outputs
         ]
+        if name == PACING_NODE.value:  # it publishes the sim time each step (clock.publish, on by default)
+            self._outputs.append(
+                (self.create_publisher(Clock, Topic.CLOCK.value, clock_qos()), encode_clock(0, sample_rate))
+            )
         for topic in inputs:
             self.create_subscription(JointState, topic.value, self._callback(topic), qos, raw=True)
 
@@ -101,8 +102,16 @@ class ForwardingNode(Node):
         return all(count >= self.steps for count in self.received.values())
 
 
-def rclpy_floor_steps_per_second(steps: int, sample_rate: float, timeout: float = 60.0) -> float:
+def _message(topic: Topic, sample_rate: float, floors: int) -> bytes:
+    """A message of ``topic`` as riac's nodes publish it: ``response`` has one joint per floor."""
+    names = floor_names(floors) if topic is Topic.RESPONSE else JOINT_NAMES[topic]
+    return JointStateEncoder(names, sample_rate, effort=carries_effort(topic)).encode(0, (0.0,) * len(names))
+
+
+def rclpy_floor_steps_per_second(steps: int, sample_rate: float, timeout: float = 60.0, floors: int = 1) -> float:
     """Steps per second of :data:`TOPOLOGY` over ``steps`` steps, composed, on a DDS domain of its own.
+
+    ``floors``: the frame's, whose ``response`` message has a joint for each.
 
     Timed from the first desired to the last force the substructure hears (subscriptions and
     discovery settled before: every node is up and matched first).
@@ -119,7 +128,7 @@ def rclpy_floor_steps_per_second(steps: int, sample_rate: float, timeout: float 
         nodes: list[ForwardingNode] = []
         try:
             for name, (inputs, outputs) in TOPOLOGY.items():
-                nodes.append(ForwardingNode(name, inputs, outputs, steps, sample_rate, context))
+                nodes.append(ForwardingNode(name, inputs, outputs, steps, sample_rate, context, floors))
                 executor.add_node(nodes[-1])
             _wait_matched(executor, nodes, timeout)
             pacing = nodes[0]
