@@ -374,9 +374,11 @@ def test_key_file_is_required_and_never_shown(tmp_path: Path) -> None:
         BridgeNode([write_params(tmp_path, 25000, bridge__key_file='')])
     secret = tmp_path / 'bad.key'
     secret.write_text('hunter2-is-not-hex')
+    params = write_params(tmp_path, 25000, bridge__key_file=str(secret))
     with pytest.raises(ParameterError, match=r'bridge\.key_file') as caught:
-        BridgeNode([write_params(tmp_path, 25000, bridge__key_file=str(secret))])
+        BridgeNode([params])
     assert 'hunter2' not in str(caught.value)
+    assert str(caught.value).startswith(params), str(caught.value)  # the file that set it, not '<values>'
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
         probe.bind((LOOPBACK, BRIDGE_PORT))  # a refused bridge left its port free
 

@@ -501,3 +501,23 @@ def test_a_bad_key_file_is_refused_without_showing_it(capsys: pytest.CaptureFixt
     err = capsys.readouterr().err
     assert '--key-file' in err
     assert 's3cr3t' not in err
+
+
+@pytest.mark.parametrize('mode', [0o600, 0o400, 0o640, 0o644, 0o606])
+def test_a_key_file_open_to_others_is_warned_of_naming_its_mode(
+    mode: int, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    key_file = write_key(tmp_path / 'run.key', KEY)
+    key_file.chmod(mode)
+    # a bad --fault ends the program after the key is read, before it serves
+    assert main(['--peer', '127.0.0.1:1', '--key-file', str(key_file), '--fault', 'melt:3']) == 2
+    err = capsys.readouterr().err
+    warnings = [line for line in err.splitlines() if 'warning' in line]
+    if mode & 0o077:
+        assert warnings == [
+            f'riac-reference-target: warning: --key-file: {str(key_file)!r} is open to others than its owner '
+            f'(mode {mode:04o}): chmod 600 {key_file}'
+        ]
+    else:
+        assert warnings == []
+    assert KEY.hex() not in err

@@ -100,7 +100,7 @@ def test_a_run_stopped_before_its_first_step_is_reported_without_plots(
     bags: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     code, out, err = report(capsys, bags / 'empty_run', '--out', tmp_path / 'plots')
-    assert code == 0, err
+    assert code == 1, err  # it was stopped by a signal: a fault, as riac run's exit says
     assert f'{bags / "empty_run"}: 0 steps at 1024 Hz' in out
     assert 'plots: none (no steps recorded)' in out
     assert not (tmp_path / 'plots').exists()  # no empty plot directory either
@@ -221,9 +221,10 @@ def test_the_mcap_file_stands_for_its_bag_directory(
 
 def test_the_report_prints_the_runs_fault_as_riac_run_does(bags: Path, capsys: pytest.CaptureFixture[str]) -> None:
     code, out, err = report(capsys, bags / 'faulted', '--out', bags / 'faulted_plots')
-    assert code == 0, err
+    assert code == 1, err  # as riac run exits for the same run
     assert f'FAULT: actuator: {STROKE_FAULT}' in out.splitlines()
-    code, out, _err = report(capsys, bags / 'run', '--out', bags / 'run_plots')
+    code, out, err = report(capsys, bags / 'run', '--out', bags / 'run_plots')
+    assert code == 0, err
     assert 'FAULT' not in out
 
 

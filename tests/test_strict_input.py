@@ -193,9 +193,10 @@ def test_an_implausible_scale_is_refused(tmp_path: Path, engine: str) -> None:
     [
         (['--duration', '1e9'], '', 'numerical_substructure.duration = 1000000000.0'),
         ([], 'numerical_substructure:\n  ros__parameters:\n    pad: 1.0e+9\n', 'numerical_substructure.pad'),
+        (['--pad', '1e9'], '', 'numerical_substructure.pad = 1000000000.0'),
         ([], '/**:\n  ros__parameters:\n    sample_rate: 1.0e+12\n', 'numerical_substructure.sample_rate'),
     ],
-    ids=['duration', 'pad', 'sample_rate'],
+    ids=['duration', 'pad', 'pad-option', 'sample_rate'],
 )
 def test_a_huge_run_is_refused_before_anything_is_allocated(
     tmp_path: Path, engine: str, args: list[str], yaml_text: str, key: str
@@ -207,6 +208,20 @@ def test_a_huge_run_is_refused_before_anything_is_allocated(
     result = _riac_run(tmp_path, '--params', *files, *args, '--engine', engine)
     _refused(tmp_path, result, key, 'steps')
     assert time.monotonic() - started < 60.0
+
+
+def test_pad_adds_free_vibration_after_the_record_and_a_negative_one_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    common = ['run', '--engine', 'offline', '--duration', '2', '--json']
+    assert main([*common, '--out', str(tmp_path / 'plain')]) == 0
+    plain = json.loads(capsys.readouterr().out)
+    assert main([*common, '--pad', '1.5', '--out', str(tmp_path / 'padded')]) == 0
+    padded = json.loads(capsys.readouterr().out)
+    assert (plain['steps'], padded['steps']) == (2 * 1024, 3.5 * 1024)
+    assert main([*common, '--pad', '-1', '--out', str(tmp_path / 'negative')]) == 2
+    assert 'numerical_substructure.pad = -1.0: expected a number >= 0' in capsys.readouterr().err
+    assert not (tmp_path / 'negative').exists()
 
 
 def test_the_memory_estimate_refuses_a_run_that_does_not_fit() -> None:

@@ -87,7 +87,9 @@ def alive(pid: int) -> bool:
     return state != 'Z'
 
 
-@pytest.mark.parametrize('signum', [signal.SIGTERM, signal.SIGKILL], ids=['SIGTERM', 'SIGKILL'])
+@pytest.mark.parametrize(
+    'signum', [signal.SIGTERM, signal.SIGINT, signal.SIGKILL], ids=['SIGTERM', 'SIGINT', 'SIGKILL']
+)
 def test_signal_to_the_processes_parent_leaves_no_node_and_ramps_down(signum: int, tmp_path: Path) -> None:
     out = tmp_path / 'run'
     run = start_run(out, '--processes')
@@ -104,9 +106,9 @@ def test_signal_to_the_processes_parent_leaves_no_node_and_ramps_down(signum: in
     assert 'Traceback' not in stderr, stderr[-3000:]
     assert RAMP_DONE in (out / 'actuator.log').read_text()
     assert read_run_bag(out / 'bag')['desired'].step.shape[0] > 0
-    if signum == signal.SIGTERM:
+    if signum != signal.SIGKILL:  # the nodes name the signal the user sent (Ctrl-C: SIGINT)
         assert run.returncode == 1, stderr[-3000:]
-        assert 'stopped by SIGTERM' in json.loads(stdout)['fault']
+        assert f'stopped by {signal.Signals(signum).name}' in json.loads(stdout)['fault']
 
 
 def test_background_run_ignores_sigint_as_its_shell_says_and_stops_on_sigterm(tmp_path: Path) -> None:

@@ -31,7 +31,7 @@ from sensor_msgs.msg import JointState
 
 from actuator_sim.actuator import ACTUATOR_SCHEMA
 from actuator_sim.bridge.link import BRIDGE_PARAMS, BridgeLink, BridgeLinkConfig
-from actuator_sim.bridge.protocol import COUNTER_NAMES, TargetStatus
+from actuator_sim.bridge.protocol import COUNTER_NAMES, TargetStatus, key_file_exposure
 from actuator_sim.interlocks import END_OF_RUN, INTERLOCK_PARAMS, Interlock, InterlockConfig
 from riac_msgs_py.cdr import JointStateEncoder, JointStateValues
 from riac_msgs_py.node_support import AppliedPublisher, SteppedNode, check_finite, run_node
@@ -67,8 +67,8 @@ def _measured_force(message: JointStateValues) -> tuple[float, ...]:
     return (message.effort[0],)
 
 
-#: The keys of the bridge's own address: a bind error names the file that set them.
-BIND_KEYS = ('bridge.bind_host', 'bridge.bind_port')
+#: The keys whose errors come after start (the bridge's own address, its key file): they name the file that set them.
+SOURCED_KEYS = ('bridge.bind_host', 'bridge.bind_port', 'bridge.key_file')
 
 
 class BridgeNode(SteppedNode):
@@ -86,7 +86,10 @@ class BridgeNode(SteppedNode):
     def __init__(self, params_files: Sequence[str], cli_args: Sequence[str] | None = None, *, name: str = NODE) -> None:
         super().__init__(name, bridge_schema(name), params_files, cli_args)
         self.interlock = Interlock(InterlockConfig.from_values(self.values, node=name))
-        self.link = BridgeLink(BridgeLinkConfig.from_values(self.sourced(BIND_KEYS), node=name))
+        self.link = BridgeLink(BridgeLinkConfig.from_values(self.sourced(SOURCED_KEYS), node=name))
+        exposure = key_file_exposure(self.link.config.key_file, key='bridge.key_file')
+        if exposure is not None:
+            self.get_logger().warning(exposure)
         self.force_from_target = self.values['bridge.force_source'] == 'target'
         self.f_e = 0.0
         self._last_measured: tuple[int, float] | None = None

@@ -237,6 +237,21 @@ def load_key(path: str | Path, *, key: str = '--key-file') -> Key:
     return Key(secret)
 
 
+def key_file_exposure(path: str | Path, *, key: str = '--key-file') -> str | None:
+    """A warning when the key file ``path`` can be read or written by others than its owner; None if not.
+
+    As ssh says of a private key: anyone who can read the key can command the rig. The file is
+    still used (a lab's shared account may need it so); the warning names the file, its mode and the fix.
+    """
+    try:
+        mode = Path(path).stat().st_mode & 0o777
+    except OSError:
+        return None
+    if not mode & 0o077:
+        return None
+    return f'{key}: {str(path)!r} is open to others than its owner (mode {mode:04o}): chmod 600 {path}'
+
+
 def write_key(path: str | Path, key: Key) -> Path:
     """Write ``key`` to a new file ``path`` readable by its owner only (mode 0600); the path."""
     descriptor = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)

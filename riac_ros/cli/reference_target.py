@@ -16,7 +16,7 @@ from collections.abc import Sequence
 from types import FrameType
 
 from actuator_sim.bridge.predictor import PredictorConfig
-from actuator_sim.bridge.protocol import load_key, parse_address
+from actuator_sim.bridge.protocol import key_file_exposure, load_key, parse_address
 from actuator_sim.bridge.target import LOG_FLUSH_INTERVAL, MODES, Fault, ReferenceTarget
 from actuator_sim.rig import SimulatedRig
 from riac_msgs_py.errors import ParameterError
@@ -66,6 +66,9 @@ def main(args: Sequence[str] | None = None) -> int:
         bind = parse_address(options.bind, key='--bind')
         peer = parse_address(options.peer, key='--peer')
         key = load_key(options.key_file, key='--key-file')
+        exposure = key_file_exposure(options.key_file, key='--key-file')
+        if exposure is not None:
+            print(f'{PROG}: warning: {exposure}', file=sys.stderr)
         faults = [Fault.parse(text) for text in options.fault]
         predictor = PredictorConfig(
             options.predict_order, options.predict_ticks, options.hold_ticks, options.correct_ticks

@@ -22,7 +22,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Read, summarize, plot; the summary is printed also when the plots cannot be written (then exit 2)."""
+    """Read, summarize, plot; exit 1 for a run that faulted, as ``riac run`` does.
+
+    The summary is printed also when the plots cannot be written (then exit 2).
+    """
     from riac_msgs_py.bag import bag_directory
     from riac_ros.run.bag_history import history_from_bag, status_summary
     from riac_ros.run.plots import plot_into_summary, plots_skipped
@@ -42,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     if plot_error is not None:
         print(f'riac {args.command}: error: {plot_error}', file=sys.stderr)
         return 2
-    return 0
+    return 1 if summary.get('fault') else 0
 
 
 def _text(summary: dict[str, Any], out: Path) -> str:

@@ -52,6 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--scale', type=float, default=None, metavar='X', help='ground-motion scale factor')
     parser.add_argument('--duration', type=float, default=None, metavar='S', help='seconds of the record to run')
     parser.add_argument(
+        '--pad', type=float, default=None, metavar='S', help='seconds of zero ground motion (free vibration) after it'
+    )
+    parser.add_argument(
         '--damper', choices=[m.value for m in DamperMode], default=None, help='MR damper passive on or off'
     )
     parser.add_argument('--compensator', default=None, metavar='NAME', help='riac, hinf, hinf_lqe, ...')
@@ -73,6 +76,7 @@ def run_options(args: argparse.Namespace) -> RunOptions:
         record=args.record,
         scale=args.scale,
         duration=args.duration,
+        pad=args.pad,
         compensator=args.compensator,
         damper=None if args.damper is None else DamperMode(args.damper),
         mode=None if args.mode is None else TimingMode(args.mode),

@@ -51,6 +51,8 @@ class RunOptions:
         Ground-motion scale factor.
     duration : float, optional
         Seconds of the record to run.
+    pad : float, optional
+        Seconds of zero ground motion (free vibration) after it.
     compensator : str, optional
         The controller variant (``riac_controller.compensator``).
     damper : DamperMode, optional
@@ -61,6 +63,7 @@ class RunOptions:
     record: str | None = None
     scale: float | None = None
     duration: float | None = None
+    pad: float | None = None
     compensator: str | None = None
     damper: DamperMode | None = None
     mode: TimingMode | None = None
@@ -71,7 +74,12 @@ def run_parameters(parameter_set: ParameterSet, options: RunOptions) -> Paramete
     parameters = parameter_set
     structure: dict[str, Any] = {
         key: value
-        for key, value in (('record', options.record), ('scale', options.scale), ('duration', options.duration))
+        for key, value in (
+            ('record', options.record),
+            ('scale', options.scale),
+            ('duration', options.duration),
+            ('pad', options.pad),
+        )
         if value is not None
     }
     if structure:

@@ -601,18 +601,25 @@ class _Supervisor:
                 self.failures[name] = f'process ended {_ending(code)} during the run'
                 self._failed_at = self._failed_at or time.monotonic()
         overdue = self._failed_at is not None and time.monotonic() - self._failed_at > FAILURE_GRACE
-        if stop.received is not None or overdue:
+        if stop.received is not None:
+            self.stop_all(stop.received)  # the nodes then report the signal the user sent
+        elif overdue:
             self.stop_all()
 
-    def stop_all(self) -> None:
-        """SIGTERM (after SIGCONT) to every node process still running, once: each faults and ramps down."""
+    def stop_all(self, signum: signal.Signals = signal.SIGTERM) -> None:
+        """``signum`` (after SIGCONT) to every node process still running, once: each faults and ramps down.
+
+        A stop signal that reached ``riac run`` goes on as it came (SIGINT from Ctrl-C as SIGINT):
+        each node's fault then names it. The nodes handle SIGINT unless ``riac run`` ignores it,
+        and then it never receives one to pass on.
+        """
         if self._stopped:
             return
         self._stopped = True
         for process in self.processes.values():
             if process.poll() is None:
                 process.send_signal(signal.SIGCONT)
-                process.send_signal(signal.SIGTERM)
+                process.send_signal(signum)
 
 
 def _ending(code: int) -> str:
