@@ -9,46 +9,36 @@ from __future__ import annotations
 import itertools
 import math
 import os
+import pickle
+import select
+import signal
 import struct
+import subprocess
+import sys
 import threading
-import time
+from collections import deque
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from queue import Empty, SimpleQueue
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import yaml
 from numpy.typing import NDArray
-from rosbags.interfaces import Connection, ConnectionExtRosbag2, Qos
-from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer
-from rosbags.rosbag2.metadata import dump_qos_v9
-from rosbags.rosbag2.storage_mcap import McapWriter
-from rosbags.typesys import Stores, get_typestore
+from rosbags.interfaces import Qos
+from rosbags.rosbag2 import Reader, ReaderError
 
+from riac_msgs_py.bag_file import FRAME, METADATA, TYPESTORE, BagSpec, Frame, reply_error
 from riac_msgs_py.cdr import JointStateEncoder, decode_joint_state
 from riac_msgs_py.errors import RiacError, yaml_error_parts
 from riac_msgs_py.mcap_stream import StreamedMessage, stream_messages
 from riac_msgs_py.topics import JOINT_NAMES, RECORDED_TOPICS, Topic, carries_effort, floor_names
-
-#: The message definitions of ROS 2 Jazzy, for writing and reading bags.
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
 #: header.stamp (sec int32, nanosec uint32) right after the 4-byte CDR encapsulation.
 _STAMP = struct.Struct('<iI')
 
 #: custom_data key of a run bag that holds the run's sample rate (Hz).
 SAMPLE_RATE_KEY = 'riac.sample_rate'
-
-#: rosbag2 format version of Jazzy; rosbags requires it to be named.
-BAG_VERSION: Literal[9] = 9
-
-#: The ``ros_distro`` a bag's metadata names (rosbags writes its own name there).
-ROS_DISTRO = 'jazzy'
-
-#: The metadata file of a rosbag2 bag.
-METADATA = 'metadata.yaml'
 
 #: A bag's location as the reading functions take it: its directory (or its MCAP file), as a str or a path.
 BagPath = str | os.PathLike[str]
@@ -63,28 +53,28 @@ MESSAGE_OVERHEAD = 47
 SIZE_MARGIN, FIXED_SIZE = 1.25, 1 << 20
 
 
-#: The writer thread, once its queue is empty, waits this long before it takes the next message (s): it
-#: then wakes once per batch of messages instead of once per message, each wake-up taking the GIL from the
-#: executor. Measured 2026-12-17 with 5 interleaved pairs of ``riac run --duration 10`` before and after
-#: (the loop rate from the bag's log times, as ``riac bench`` takes it): +15 % steps/s, median of the pairs.
+#: The recording side sends what it has queued this often (s): one write to the pipe per batch of
+#: messages, a wake-up of its sender thread (and a GIL hand-over) per batch, not per message.
 BATCH_PERIOD = 0.01
-#: libyaml's safe dumper where PyYAML has it (every wheel and Debian's): the writer thread writes the
-#: metadata at every flush, and the pure-Python dumper held the GIL for a tenth of a lockstep run.
-SAFE_DUMPER: type[yaml.SafeDumper] = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+
+#: Seconds the writing process has to start and open the bag (interpreter, rosbags, the first metadata).
+START_TIMEOUT = 60.0
 
 
 class BagWriter:
-    """Write serialized messages to a new MCAP bag that stays readable if the writer is killed.
+    """Write serialized messages to a new MCAP bag, in a process of its own; the bag stays readable if either dies.
 
-    ``metadata.yaml`` is written at open and rewritten at every flush, with each topic's offered
-    QoS profiles as rosbag2 writes them for Jazzy (so ``ros2 bag play`` replays with riac's QoS).
-    The file I/O is done by a thread of its own, so that a slow disk never stalls the caller (a
-    composed run's executor): :meth:`write` only queues, and the thread takes the queue in batches
-    (:data:`BATCH_PERIOD`). The pending MCAP chunk is written out and
-    flushed to the operating system once a message's log time is ``flush_period`` s past the last
-    flush, and after ``flush_period`` s without a message, so a writer that is killed loses at most
-    that span (and what was still queued); :func:`read_run_bag` recovers the rest. An error of the
-    thread (ENOSPC) is raised by the next :meth:`write`, :meth:`flush` or :meth:`close`.
+    The writing (MCAP encoding, file I/O) is done by :mod:`riac_msgs_py.bag_file` in a child
+    process: :meth:`write` only queues a frame, and a sender thread passes the queue down a pipe
+    every :data:`BATCH_PERIOD` s, so that neither a slow disk nor the encoding holds the caller (a
+    composed run's executor) or its GIL. ``metadata.yaml`` is written at open and rewritten at
+    every flush, with each topic's offered QoS profiles as rosbag2 writes them for Jazzy (so
+    ``ros2 bag play`` replays with riac's QoS). The pending MCAP chunk is flushed to the operating
+    system once a message's log time is ``flush_period`` s past the last flush, and after
+    ``flush_period`` s without a message. If this process dies (even by SIGKILL), the writing
+    process closes the bag with every message it had received; if that process is killed, the bag
+    is as of its last flush, and :func:`read_run_bag` recovers it. An error of the writing process
+    (ENOSPC) is raised by the next :meth:`write`, :meth:`flush` or :meth:`close`.
 
     Parameters
     ----------
@@ -121,186 +111,139 @@ class BagWriter:
         self.path = path
         self.custom_data = dict(custom_data or {})
         self.flush_period = flush_period
-        self._writer = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
-        for key, value in self.custom_data.items():
-            self._writer.set_custom_data(key, value)
-        self._writer.open()
-        storage = self._writer.storage
-        if not isinstance(storage, McapWriter):
-            raise TypeError(f'{path}: rosbags opened a {type(storage).__name__}, expected its McapWriter')
-        self._storage: McapWriter = storage
-        profiles = qos or {}
-        self._connections = {
-            topic: self._writer.add_connection(
-                topic, msgtype, typestore=TYPESTORE, offered_qos_profiles=tuple(profiles.get(topic, ()))
-            )
-            for topic, msgtype in topics.items()
-        }
-        # what metadata.yaml says of each topic beside its count: the same at every flush
-        self._topic_metadata = {
-            topic: {
-                'name': connection.topic,
-                'type': connection.msgtype,
-                'serialization_format': 'cdr',
-                'offered_qos_profiles': dump_qos_v9(list(_offered(connection))),
-                'type_description_hash': connection.digest,
-            }
-            for topic, connection in self._connections.items()
-        }
         self.counts = dict.fromkeys(topics, 0)
-        self._written = dict.fromkeys(topics, 0)
-        self._first_ns: int | None = None
-        self._last_ns = 0
-        self._flushed_ns = 0
-        self._closed = False
         self.error: OSError | None = None
-        self._flush()
-        self._queue: SimpleQueue[tuple[str, int, bytes] | threading.Event | None] = SimpleQueue()
-        self._thread = threading.Thread(target=self._drain, name=f'bag writer of {path}', daemon=True)
-        self._thread.start()
+        self._index = {topic: number for number, topic in enumerate(topics)}
+        self._frames: deque[bytes] = deque()
+        self._wake = threading.Event()
+        self._flushed = threading.Condition()
+        self._flush_count = 0
+        self._closed = False
+        self._last_frame_queued = False
+        profiles = {topic: tuple(offered) for topic, offered in (qos or {}).items()}
+        spec = BagSpec(path, dict(topics), self.custom_data, profiles, flush_period)
+        # the package as this process imports it, wherever it is installed (a checkout, a colcon install)
+        search = (str(Path(__file__).resolve().parent.parent), os.environ.get('PYTHONPATH'))
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, search)))
+        self._process = subprocess.Popen(
+            [sys.executable, '-m', 'riac_msgs_py.bag_file'], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env
+        )
+        pipe, replies = self._process.stdin, self._process.stdout
+        assert pipe is not None
+        assert replies is not None
+        self._pipe, self._replies = pipe, replies
+        opening = pickle.dumps(spec)
+        self._send(FRAME.pack(Frame.OPEN, 0, 0, len(opening)) + opening)
+        ready, _, _ = select.select([self._replies], [], [], START_TIMEOUT)
+        answer = self._replies.readline().decode(errors='replace').strip() if ready else 'no answer'
+        if answer != 'ok':
+            self._pipe.close()
+            if not ready:
+                self._process.kill()
+            self._process.wait(timeout=START_TIMEOUT)
+            raise reply_error(answer) or OSError(f'{path}: the bag writing process ended ({answer!r})')
+        self._sender = threading.Thread(target=self._send_batches, name=f'bag sender of {path}', daemon=True)
+        self._listener = threading.Thread(target=self._listen, name=f'bag replies of {path}', daemon=True)
+        self._sender.start()
+        self._listener.start()
 
     def write(self, topic: str, timestamp_ns: int, data: bytes | memoryview) -> None:
-        """Queue one serialized message of ``topic`` received at ``timestamp_ns`` for the writer thread.
+        """Queue one serialized message of ``topic`` received at ``timestamp_ns`` for the writing process.
 
         Raises
         ------
         OSError
-            The writer thread's error (e.g. ENOSPC), once it has had one; nothing is written after it.
+            The writing process's error (e.g. ENOSPC), once it has had one; nothing is written after it.
         """
         if self.error is not None:
             raise self.error
-        self._queue.put((topic, timestamp_ns, bytes(data)))
+        self._frames.append(FRAME.pack(Frame.MESSAGE, self._index[topic], timestamp_ns, len(data)) + data)
         self.counts[topic] += 1
 
     def flush(self) -> None:
-        """Write everything queued, the pending chunk and the current ``metadata.yaml`` out; wait for it.
+        """Send everything queued; wait until the writing process has written it and the metadata out.
 
         Raises
         ------
         OSError
-            The writer thread's error, if it had one.
+            The writing process's error, if it had one.
         """
-        done = threading.Event()
-        if self._thread.is_alive():
-            self._queue.put(done)
-            done.wait()
+        with self._flushed:
+            wanted = self._flush_count + 1
+            self._frames.append(FRAME.pack(Frame.FLUSH, 0, 0, 0))
+            self._wake.set()
+            while self._flush_count < wanted and self.error is None and self._listener.is_alive():
+                self._flushed.wait(timeout=1.0)
         if self.error is not None:
             raise self.error
 
     def close(self) -> None:
-        """Write what is queued, then finish the bag (MCAP summary and footer, final metadata); safe to call twice.
+        """Send what is queued, then have the bag finished (MCAP summary and footer, final metadata); safe twice.
 
         Raises
         ------
         OSError
-            The writer thread's error, or one while finishing (the bag is then left as it is: it recovers).
+            The writing process's error (the bag is then left as it is: it recovers).
         """
         if self._closed:
             return
         self._closed = True
-        self._queue.put(None)
-        self._thread.join()
+        self._frames.append(FRAME.pack(Frame.CLOSE, 0, 0, 0))
+        self._last_frame_queued = True
+        self._wake.set()
+        self._sender.join()
+        self._pipe.close()
+        self._listener.join()
+        code = self._process.wait()
+        if code and self.error is None:
+            how = f'by {signal.Signals(-code).name}' if code < 0 else f'with exit code {code}'
+            self.error = OSError(f'{self.path}: the bag writing process ended {how} (it recovers to its last flush)')
         if self.error is not None:
             raise self.error
-        self._writer.close()
-        self._write_metadata()
 
-    def _drain(self) -> None:
-        """The writer thread: write queued messages; flush every :attr:`flush_period` s of log time, and when idle."""
-        queue = self._queue
+    # --- the threads -----------------------------------------------------------------------------
+    def _send(self, data: bytes) -> None:
+        try:
+            self._pipe.write(data)
+            self._pipe.flush()
+        except (BrokenPipeError, ValueError):  # the writing process ended (its reply says why)
+            pass
+
+    def _send_batches(self) -> None:
+        """The sender thread: every :data:`BATCH_PERIOD` s (or when woken), pass the queued frames on."""
+        frames = self._frames
         while True:
-            try:
-                item = queue.get_nowait()
-            except Empty:
-                time.sleep(BATCH_PERIOD)
-                try:
-                    item = queue.get(timeout=self.flush_period)
-                except Empty:
-                    item = threading.Event()
-            try:
-                if item is None:
-                    return
-                if isinstance(item, threading.Event):
-                    self._flush()
-                    item.set()
-                    continue
-                topic, timestamp_ns, data = item
-                self._writer.write(self._connections[topic], timestamp_ns, data)
-                self._written[topic] += 1
-                if self._first_ns is None:
-                    self._first_ns = self._flushed_ns = timestamp_ns
-                self._last_ns = max(self._last_ns, timestamp_ns)
-                if timestamp_ns - self._flushed_ns >= self.flush_period * 1e9:
-                    self._flush()
-            except OSError as exc:
-                self.error = exc
-                self._release_waiters()
+            self._wake.wait(BATCH_PERIOD)
+            self._wake.clear()
+            batch = []
+            while frames:
+                batch.append(frames.popleft())
+            if batch:
+                self._send(b''.join(batch))
+            if self._last_frame_queued and not frames:
                 return
 
-    def _release_waiters(self) -> None:
-        """After an error: let every :meth:`flush` that waits go (the queued messages are dropped)."""
-        while True:
-            try:
-                item = self._queue.get_nowait()
-            except Empty:
-                return
-            if isinstance(item, threading.Event):
-                item.set()
-
-    def _flush(self) -> None:
-        storage = self._storage
-        if storage.chunk.msgs:
-            storage.close_chunk()
-        storage.bio.flush()
-        self._flushed_ns = self._last_ns
-        self._write_metadata()
-
-    def _write_metadata(self) -> None:
-        """``metadata.yaml`` (rosbag2 version 9, Jazzy's) for the messages written so far, replaced atomically."""
-        start = self._first_ns or 0
-        duration = self._last_ns - start if self._first_ns is not None else 0
-        total = sum(self._written.values())
-        mcap_name = f'{self.path.name}.mcap'
-        information = {
-            'version': BAG_VERSION,
-            'storage_identifier': 'mcap',
-            'relative_file_paths': [mcap_name],
-            'duration': {'nanoseconds': duration},
-            'starting_time': {'nanoseconds_since_epoch': start},
-            'message_count': total,
-            'topics_with_message_count': [
-                {'topic_metadata': self._topic_metadata[topic], 'message_count': self._written[topic]}
-                for topic in self._connections
-            ],
-            'compression_format': '',
-            'compression_mode': '',
-            'files': [
-                {
-                    'path': mcap_name,
-                    'starting_time': {'nanoseconds_since_epoch': start},
-                    'duration': {'nanoseconds': duration},
-                    'message_count': total,
-                }
-            ],
-            'custom_data': self.custom_data or None,
-            'ros_distro': ROS_DISTRO,
-        }
-        target = self.path / METADATA
-        scratch = target.with_suffix('.yaml.tmp')
-        document = {'rosbag2_bagfile_information': information}
-        scratch.write_text(yaml.dump(document, Dumper=SAFE_DUMPER, sort_keys=False), 'utf-8')
-        scratch.replace(target)
+    def _listen(self) -> None:
+        """The reply thread: note the writing process's errors and flushes until it ends."""
+        for raw in self._replies:
+            line = raw.decode(errors='replace').strip()
+            error = reply_error(line)
+            with self._flushed:
+                if error is not None:
+                    self.error = self.error or error
+                elif line == 'flushed':
+                    self._flush_count += 1
+                self._flushed.notify_all()
+        with self._flushed:
+            if self.error is None and not self._closed:
+                self.error = OSError(f'{self.path}: the bag writing process ended during the run (it recovers)')
+            self._flushed.notify_all()
 
     def __enter__(self) -> BagWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _offered(connection: Connection) -> Sequence[Qos]:
-    ext = connection.ext
-    return ext.offered_qos_profiles if isinstance(ext, ConnectionExtRosbag2) else ()
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,9 @@ source gives, bit for bit; ``NUMBA_DISABLE_JIT=1`` runs the source itself.
 A kernel takes floats, ints and preallocated numpy arrays, writes its state into those arrays,
 and returns a float: nothing is allocated per call.  It keeps the GIL: a call lasts about a
 microsecond, and releasing the GIL for it (numba's ``nogil``) handed it, at every call, to
-whichever thread was waiting (a node's bag writer, the real-time pacer), so that a node's step
-waited for that thread's turn: in a composed lockstep run the MR damper's step took 43 us with
-``nogil`` and 9 us without (2.4 us called alone).  Compiling one takes about a second, loading it
+whichever thread was waiting (the real-time pacer; then also the bag's writer thread), so that a
+node's step waited for that thread's turn: in a composed lockstep run the MR damper's step took
+43 us with ``nogil`` and 9 us without (2.4 us called alone).  Compiling one takes about a second, loading it
 from the cache a few tens of milliseconds: each core calls :func:`warm_up` when it is built, so that
 neither happens at the first sample of a run, where a node's watchdog would see a stall.
 """

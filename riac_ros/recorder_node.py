@@ -12,9 +12,10 @@ readable and holds everything received until then.
 The recorder is a participant of the run: a write error (a full file system, ENOSPC) is its fault,
 reported on ``status`` like any other, so that every node ramps down; it never escapes a callback
 (a composed run's process lives on). The bag is crash-safe (:class:`riac_msgs_py.bag.BagWriter`,
-which writes on a thread of its own, so a slow disk never stalls a composed run's executor): its
-metadata is kept current and its data flushed every :data:`riac_msgs_py.bag.FLUSH_PERIOD` s, so a
-killed recorder loses at most that.
+which writes in a process of its own, so that neither a slow disk nor the MCAP encoding holds a
+composed run's executor or its GIL): its metadata is kept current and its data flushed every
+:data:`riac_msgs_py.bag.FLUSH_PERIOD` s; a killed recorder's writing process finishes the bag with
+everything it was sent (all but the last :data:`riac_msgs_py.bag.BATCH_PERIOD` s).
 Each topic's offered QoS is stored as rosbag2 stores it, so ``ros2 bag play`` replays with riac's.
 """
 
@@ -201,7 +202,7 @@ class RecorderNode(RiacNode):
         return callback
 
     def writer_check_callback(self) -> None:
-        """Fault as soon as the bag's writer thread has failed, even if no message comes to tell."""
+        """Fault as soon as the bag's writing process has failed, even if no message comes to tell."""
         error = self.writer.error
         if error is not None and self.write_error is None:
             self.bag_failed(error)

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -82,9 +85,10 @@ def test_reading_a_directory_without_bag_says_so(tmp_path: Path) -> None:
 
 
 # --- crash safety ------------------------------------------------------------------------------
-#: A writer killed by SIGKILL after 1000 desired messages logged 1 ms apart (flushes every 0.25 s of log time).
+#: 1000 desired messages logged 1 ms apart (flushes every 0.25 s of log time), then SIGKILL to
+#: argv[2]: ``self`` (the recording process) or ``writer`` (its bag's writing process, then a close).
 _KILLED_WRITER = """
-import os, signal, sys
+import os, signal, sys, time
 from pathlib import Path
 from rclpy.serialization import serialize_message
 from riac_msgs_py.bag import BagWriter
@@ -92,28 +96,53 @@ from riac_msgs_py.messages import LoopPublisherMessage
 from riac_msgs_py.topics import MESSAGE_TYPES, Topic
 builder = LoopPublisherMessage(Topic.DESIRED, 1000.0)
 writer = BagWriter(Path(sys.argv[1]), {'/desired': MESSAGE_TYPES[Topic.DESIRED]}, {'riac.sample_rate': '1000.0'})
+print(writer._process.pid, flush=True)
 for step in range(1000):
     writer.write('/desired', 10**9 + step * 10**6, serialize_message(builder.fill(step, [step * 1e-3])))
-while not writer._queue.empty():  # the writer thread has taken every message (the last may be in hand)
-    pass
-os.kill(os.getpid(), signal.SIGKILL)
+if sys.argv[2] == 'self':
+    writer.flush()  # every message is with the writing process
+    os.kill(os.getpid(), signal.SIGKILL)
+time.sleep(0.1)  # the last batch has gone down the pipe
+os.kill(writer._process.pid, signal.SIGKILL)
+try:
+    writer.close()
+except OSError as exc:
+    print(exc)
 """
 
 
-def test_killed_writer_leaves_a_bag_that_is_recovered(tmp_path: Path) -> None:
-    import subprocess
-    import sys
-
+def _killed(tmp_path: Path, victim: str) -> tuple[subprocess.CompletedProcess[str], Path]:
     bag = tmp_path / 'run'
-    process = subprocess.run([sys.executable, '-c', _KILLED_WRITER, str(bag)], check=False)
+    process = subprocess.run(
+        [sys.executable, '-c', _KILLED_WRITER, str(bag), victim], capture_output=True, text=True, check=False
+    )
+    writing = int(process.stdout.split()[0])
+    deadline = time.monotonic() + 30.0
+    while Path(f'/proc/{writing}').exists() and time.monotonic() < deadline:  # (reaped by init once it ends)
+        time.sleep(0.05)
+    return process, bag
+
+
+def test_a_killed_recorder_leaves_a_bag_its_writing_process_closes_with_every_message(tmp_path: Path) -> None:
+    process, bag = _killed(tmp_path, 'self')
     assert process.returncode == -9
+    run = read_run_bag(bag)
+    assert not run.recovered  # a whole bag: summary and footer written after its recorder died
+    np.testing.assert_array_equal(run['desired'].step, np.arange(1000))
+    assert run.custom_data == {'riac.sample_rate': '1000.0'}
+
+
+def test_a_killed_writing_process_leaves_a_bag_that_is_recovered(tmp_path: Path) -> None:
+    process, bag = _killed(tmp_path, 'writer')
+    assert process.returncode == 0, process.stderr
+    assert 'the bag writing process ended by SIGKILL' in process.stdout
     assert (bag / 'metadata.yaml').is_file()
     run = read_run_bag(bag)
     assert run.recovered
     steps = run['desired'].step
     # Flushes at log times 0.25, 0.5, 0.75 s past the first message: steps 0..750 are on disk (closed form);
-    # the 249 after the last flush were held in memory when the process was killed (unless the writer
-    # thread, idle for 0.25 s, flushed them before the kill).
+    # the 249 after the last flush were held in memory when the process was killed (unless the writing
+    # process, idle for 0.25 s, flushed them before the kill).
     assert steps.shape[0] in (751, 1000)
     np.testing.assert_array_equal(steps, np.arange(steps.shape[0]))
     assert run.custom_data == {'riac.sample_rate': '1000.0'}

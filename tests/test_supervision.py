@@ -142,7 +142,7 @@ def test_ctrl_c_in_the_first_second_ends_without_a_traceback(tmp_path: Path) -> 
     assert run.returncode != 0
 
 
-def test_killed_recorder_is_a_fault_named_after_it_and_its_bag_is_recovered(tmp_path: Path) -> None:
+def test_killed_recorder_is_a_fault_named_after_it_and_its_bag_is_closed_by_its_writing_process(tmp_path: Path) -> None:
     parameters = campaign_parameters(('setup_a',), 2.0)
     at = 1000
     scenario = Scenario(
@@ -167,12 +167,13 @@ def test_killed_recorder_is_a_fault_named_after_it_and_its_bag_is_recovered(tmp_
     assert result.exit_codes[NodeName.RECORDER] == -signal.SIGKILL
     assert all(code in (0, 1) for node, code in result.exit_codes.items() if node != NodeName.RECORDER)
     assert RAMP_DONE in (tmp_path / 'actuator.log').read_text()
-    # Recovered: every step up to the kill but the last flush period's (0.25 s of log time).
-    assert result.history.bag_recovered
-    assert 0 < result.history.steps <= at + 64
+    # The writing process outlives its recorder and finishes the bag with every step it was sent:
+    # all up to the kill but the last batch's (riac_msgs_py.bag.BATCH_PERIOD, 10 ms: about 10 steps).
+    assert not result.history.bag_recovered
+    assert at - 32 <= result.history.steps <= at + 64, result.history.steps
     report = subprocess.run([RIAC, 'report', str(tmp_path / 'bag')], capture_output=True, text=True, check=False)
     assert report.returncode == 0, report.stderr[-3000:]
-    assert f'{result.history.steps} steps at 1024 Hz (recovered from a truncated bag' in report.stdout
+    assert f'{result.history.steps} steps at 1024 Hz\n' in report.stdout
 
 
 def _ballast(directory: Path, at: int) -> Callable[[RunControl], Sequence[Any]]:
