@@ -18,7 +18,7 @@ import sys
 import threading
 from collections import deque
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -271,13 +271,19 @@ class StatusRecord:
 
 @dataclass(frozen=True)
 class RunBag:
-    """A run read back from its bag; ``recovered`` when the bag was truncated and read front to back."""
+    """A run read back from its bag; ``recovered`` when the bag was truncated and read front to back.
+
+    ``missing``: per topic, how many messages fewer a recovered bag holds than its ``metadata.yaml``
+    counts (written at each flush, after the data): messages lost after they were on disk (the MCAP
+    file damaged or cut below a flush), empty for an intact bag.
+    """
 
     path: Path
     series: dict[str, TopicSeries]
     status: list[StatusRecord]
     custom_data: dict[str, str]
     recovered: bool = False
+    missing: dict[str, int] = field(default_factory=dict)
 
     def __getitem__(self, topic: str) -> TopicSeries:
         key = topic if topic.startswith('/') else f'/{topic}'
@@ -366,6 +372,24 @@ def _messages(path: Path, topics: Iterable[str] | None, complete: bool) -> Itera
         raise BagError(problem) from exc
 
 
+def bag_message_counts(path: BagPath) -> dict[str, int]:
+    """Per topic, the message count of the bag's ``metadata.yaml``; empty without one (or without counts).
+
+    Raises
+    ------
+    BagError
+        As :func:`bag_custom_data`.
+    """
+    information = _bag_information(bag_directory(path))
+    counts: dict[str, int] = {}
+    for entry in (information or {}).get('topics_with_message_count') or ():
+        try:
+            counts[str(entry['topic_metadata']['name'])] = int(entry['message_count'])
+        except (KeyError, TypeError, ValueError):
+            continue
+    return counts
+
+
 def bag_custom_data(path: BagPath) -> dict[str, str] | None:
     """The ``custom_data`` of the bag's ``metadata.yaml``; None when it has none (a recorder killed before it).
 
@@ -377,10 +401,31 @@ def bag_custom_data(path: BagPath) -> dict[str, str] | None:
     BagError
         If ``metadata.yaml`` is not UTF-8 YAML holding a ``rosbag2_bagfile_information`` mapping.
     """
-    metadata = bag_directory(path) / METADATA
+    information = _bag_information(bag_directory(path))
+    if information is None:
+        return None
+    custom = information.get('custom_data')
+    if not isinstance(custom, dict | None):
+        raise BagError(f'{bag_directory(path) / METADATA}: {_EXPECTED_METADATA}, with custom_data a mapping')
+    return {str(key): str(value) for key, value in (custom or {}).items()}
+
+
+#: What a bag's metadata.yaml must hold.
+_EXPECTED_METADATA = 'expected the rosbag2 metadata a recorder writes (a rosbag2_bagfile_information mapping)'
+
+
+def _bag_information(path: Path) -> dict[str, Any] | None:
+    """The ``rosbag2_bagfile_information`` mapping of the bag directory ``path``; None without metadata.
+
+    Raises
+    ------
+    BagError
+        As :func:`bag_custom_data`.
+    """
+    metadata = path / METADATA
     if not metadata.is_file():
         return None
-    expected = 'expected the rosbag2 metadata a recorder writes (a rosbag2_bagfile_information mapping)'
+    expected = _EXPECTED_METADATA
     try:
         document = yaml.safe_load(metadata.read_text(encoding='utf-8'))
     except UnicodeDecodeError as exc:
@@ -389,10 +434,9 @@ def bag_custom_data(path: BagPath) -> dict[str, str] | None:
         where, problem = yaml_error_parts(exc)
         raise BagError(f'{metadata}: not YAML ({where}: {problem}): {expected}') from exc
     information = document.get('rosbag2_bagfile_information') if isinstance(document, dict) else None
-    custom = information.get('custom_data') if isinstance(information, dict) else None
-    if not isinstance(information, dict) or not isinstance(custom, dict | None):
+    if not isinstance(information, dict):
         raise BagError(f'{metadata}: {expected}, with custom_data a mapping')
-    return {str(key): str(value) for key, value in (custom or {}).items()}
+    return information
 
 
 def _sample_rate(path: Path, value: str) -> float:
@@ -417,7 +461,8 @@ def read_run_bag(path: BagPath, topics: Iterable[str] | None = None) -> RunBag:
 
     A bag whose recorder was killed (no MCAP summary, perhaps no ``metadata.yaml``) is read front
     to back (:func:`riac_msgs_py.mcap_stream.stream_messages`): every message of the chunks written
-    before the cut is recovered, and the result says ``recovered``.
+    before the cut is recovered, and the result says ``recovered``, and ``missing`` what its
+    ``metadata.yaml`` counts beyond that.
 
     Parameters
     ----------
@@ -435,6 +480,7 @@ def read_run_bag(path: BagPath, topics: Iterable[str] | None = None) -> RunBag:
         message that does not decode) or is no riac run bag (it does not tell its sample rate).
     """
     path = bag_directory(path)
+    topics = None if topics is None else tuple(topics)
     custom_data = bag_custom_data(path)
     if not _mcap_files(path):
         raise BagError(f'{path}: {METADATA} but no .mcap file: the bag has lost its messages')
@@ -450,7 +496,9 @@ def read_run_bag(path: BagPath, topics: Iterable[str] | None = None) -> RunBag:
         raise BagError(f'{path}: not a riac run bag (no {SAMPLE_RATE_KEY} in the custom_data of {METADATA})')
     rows: dict[str, list[tuple[int, int, Sequence[float], Sequence[float], Sequence[float]]]] = {}
     status: list[StatusRecord] = []
+    read: dict[str, int] = {}
     for topic, msgtype, timestamp, raw in messages:
+        read[topic] = read.get(topic, 0) + 1
         try:
             if msgtype == 'sensor_msgs/msg/JointState':
                 # The loop messages decode with riac's own CDR reader (several times faster than rosbags').
@@ -463,7 +511,13 @@ def read_run_bag(path: BagPath, topics: Iterable[str] | None = None) -> RunBag:
         except _DAMAGE as exc:
             raise BagError(f'{path}: a {topic} message logged at {timestamp} ns does not decode ({exc})') from exc
     series = {topic: _series(topic, items) for topic, items in rows.items()}
-    return RunBag(path, series, status, custom_data or {}, recovered=not complete)
+    missing = {}
+    if not complete:
+        wanted = None if topics is None else set(topics)
+        for topic, count in bag_message_counts(path).items():
+            if (wanted is None or topic in wanted) and read.get(topic, 0) < count:
+                missing[topic] = count - read.get(topic, 0)
+    return RunBag(path, series, status, custom_data or {}, recovered=not complete, missing=missing)
 
 
 def _stamp_ns(raw: bytes) -> int:

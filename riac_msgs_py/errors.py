@@ -36,11 +36,26 @@ class ParameterFileError(ParameterError):
 
 
 class DesignError(RiacError, ValueError):
-    """A controller design that cannot be made from the given plant and loop shape."""
+    """A controller design that cannot be made from the given plant and loop shape.
+
+    Raised naming the key to change (``plant.numerator: ...``); :meth:`located` names as well the
+    file that set it, the node's section and the value, as a :class:`ParameterError` does.
+    """
 
     def __init__(self, key: str, message: str) -> None:
         self.key = key
+        self.message = message
+        #: The file that set the key, once :meth:`located`.
+        self.source: str | None = None
         super().__init__(f'{key}: {message}')
+
+    def located(self, source: str, node: str, value: Any) -> DesignError:
+        """This error, its text naming ``source`` (the file that set the key), ``node`` and ``value``."""
+        error = DesignError(self.key, self.message)
+        error.source = source
+        shown = list(value) if isinstance(value, tuple) else value  # as the YAML list it was written as
+        error.args = (f'{source}: {node}.{self.key} = {shown!r}: {self.message}',)
+        return error
 
 
 def yaml_error_parts(exc: yaml.YAMLError) -> tuple[str, str]:

@@ -139,6 +139,7 @@ def test_a_killed_writing_process_leaves_a_bag_that_is_recovered(tmp_path: Path)
     assert (bag / 'metadata.yaml').is_file()
     run = read_run_bag(bag)
     assert run.recovered
+    assert run.missing == {}  # what its metadata counts (as of the last flush) is all there
     steps = run['desired'].step
     # Flushes at log times 0.25, 0.5, 0.75 s past the first message: steps 0..750 are on disk (closed form);
     # the 249 after the last flush were held in memory when the process was killed (unless the writing

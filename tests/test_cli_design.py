@@ -55,9 +55,9 @@ def test_plots_and_summary_file(tmp_path: Path, capsys: pytest.CaptureFixture[st
     ('values', 'key'),
     [
         ({'plant.numerator': [float('nan')]}, 'riac_controller.plant.numerator'),
-        (
+        (  # a design error: the file, section, key and value as a parameter error names them
             {'loop_shape.numerator': [1.0e8], 'loop_shape.denominator': [1.0, 250.0, 1.8e5, 0.0]},
-            'loop_shape.denominator',
+            'params.yaml: riac_controller.loop_shape.denominator = [1.0, 250.0, 180000.0, 0.0]: ',
         ),
         ({'lqe.measurement_noise': -1.0}, 'riac_controller.lqe.measurement_noise'),
     ],

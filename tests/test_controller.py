@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 
 import control
@@ -113,7 +114,8 @@ def test_impossible_designs_are_refused_naming_the_key(values: dict[str, object]
     with pytest.raises(DesignError) as info:
         design_controller(config(**values))
     assert info.value.key == key
-    assert str(info.value).startswith(f'{key}: ')
+    # where the value came from (no file here: given values, or the default), the section, the key, the value
+    assert re.match(rf'(<values>|default): riac_controller\.{re.escape(key)} = ', str(info.value)), str(info.value)
     assert words in str(info.value)
 
 

@@ -22,7 +22,7 @@ pytest.importorskip('rclpy')
 
 from rclpy.serialization import serialize_message
 
-from riac_msgs_py.bag import BagWriter, log_times, read_run_bag
+from riac_msgs_py.bag import BagWriter, bag_message_counts, log_times, read_run_bag
 from riac_msgs_py.messages import LoopPublisherMessage, status_message
 from riac_msgs_py.status import FAULT_PREFIX
 from riac_msgs_py.stepping import step_nanoseconds
@@ -117,6 +117,12 @@ def test_a_bag_cut_to_100_bytes_is_reported_as_recovered_with_no_steps(
     summary = json.loads(out)
     assert (summary['steps'], summary['bag_recovered'], summary['plots']) == (0, True, [])
     assert summary['plots_skipped'] == 'no steps recorded'
+    # every message its metadata counts (written after the data, at the last flush) is gone: flagged
+    assert summary['bag_missing_messages'] == sum(bag_message_counts(bag).values()) > 0
+    code, out, err = report(capsys, bag, '--out', tmp_path / 'plots')
+    assert f"{summary['bag_missing_messages']} messages its metadata.yaml counts are no longer in it" in out
+    code, out, err = report(capsys, bags / 'run', '--json', '--out', tmp_path / 'intact_plots')
+    assert (json.loads(out)['bag_recovered'], json.loads(out)['bag_missing_messages']) == (False, 0)
 
 
 @pytest.mark.parametrize('steps', [0, 1])

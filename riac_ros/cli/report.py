@@ -37,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     summary.update(status_summary(status))
     summary['bag'] = str(bag)
     summary['bag_recovered'] = history.bag_recovered
+    summary['bag_missing_messages'] = history.bag_missing
     summary['sample_rate'] = history.sample_rate
     out = args.out or bag.parent / f'{bag.name}_report'
     summary['plots_skipped'] = plots_skipped(history)
@@ -53,6 +54,9 @@ def _text(summary: dict[str, Any], out: Path) -> str:
     from riac_ros.run.bag_history import fault_line
 
     recovered = ' (recovered from a truncated bag: its recorder did not close it)' if summary['bag_recovered'] else ''
+    missing = summary['bag_missing_messages']
+    if missing:
+        recovered += f'; {missing} messages its metadata.yaml counts are no longer in it (the MCAP file was damaged)'
     lines = [
         f'{summary["bag"]}: {summary["steps"]} steps at {summary["sample_rate"]:g} Hz{recovered}',
         f'J1 {summary["J1"]:.4f}  J2 {summary["J2"]:.4f}  J3 {1e3 * summary["J3"]:.4f} mm  '

@@ -31,8 +31,9 @@ actuator's and conditions its states on the limited command
 
 from __future__ import annotations
 
+import contextlib
 import functools
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -289,8 +290,25 @@ def design_controller(config: ControllerConfig) -> ControllerDesign:
     DesignError
         When W / G is improper, G unstable, non-minimum phase or not strictly
         proper, the synthesis fails, or the loop crosses over above the Nyquist
-        frequency; the message names the key to change.
+        frequency; the message names the key to change, its value, the file that set it and the section.
     """
+    with naming_the_file(config):
+        return _design(config)
+
+
+@contextlib.contextmanager
+def naming_the_file(config: ControllerConfig) -> Iterator[None]:
+    """Re-raise a :class:`DesignError` of one of ``config``'s keys naming its file, section and value."""
+    try:
+        yield
+    except DesignError as exc:
+        if exc.source is not None or exc.key not in config.settings():
+            raise
+        raise exc.located(config.source(exc.key), config.node_name, config.value(exc.key)) from None
+
+
+def _design(config: ControllerConfig) -> ControllerDesign:
+    """:func:`design_controller`'s work; its errors name the key only."""
     plant = (config.plant_numerator, config.plant_denominator)
     shape = (config.loop_shape_numerator, config.loop_shape_denominator)
     w0 = frequency_scale(*plant, *shape)
@@ -348,9 +366,10 @@ def make_controller(config: ControllerConfig) -> Controller:
     """The configured variant, ready to step; the H-infinity design only when the variant uses it."""
     if config.compensator in FEEDBACK_VARIANTS:
         return _designed(config).make()
-    if config.compensator is Compensator.ATS:
-        return adaptive_controller(config)
-    realization = compensator_realization(config, config.compensator)
+    with naming_the_file(config):
+        if config.compensator is Compensator.ATS:
+            return adaptive_controller(config)
+        realization = compensator_realization(config, config.compensator)
     return Controller([realization], config.compensator, config.command_increment)
 
 

@@ -97,6 +97,7 @@ def history_from_bag(path: BagPath) -> tuple[RunHistory, dict[str, dict[str, str
         saturation_counts=saturation,
         controller_limited_steps=_int_or_none(status.get(NodeName.RIAC_CONTROLLER, {}).get(StatusKey.LIMITED_STEPS)),
         bag_recovered=run.recovered,
+        bag_missing=sum(run.missing.values()),
     )
     return history, status
 

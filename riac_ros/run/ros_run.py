@@ -169,6 +169,8 @@ class RosRunResult:
         out.update({'bag': str(self.bag), 'wall_s': self.wall_s, 'actuator': self.actuator.value})
         if self.history.bag_recovered:
             out['bag_recovered'] = True
+        if self.history.bag_missing:
+            out['bag_missing_messages'] = self.history.bag_missing
         if self.domain is not None:
             out['domain_id'] = self.domain
         if self.exit_codes:

@@ -35,7 +35,8 @@ class RunHistory:
     actuator hit a limit in that step (unknown -> all False, with ``saturated_steps`` from the
     actuator's own count). ``controller_limited_steps`` counts the steps in which the controller's
     anti-windup limited its command's rate (None where the run did not report it).
-    ``bag_recovered`` says that a ROS run's histories were recovered from a truncated bag.
+    ``bag_recovered`` says that a ROS run's histories were recovered from a truncated bag, and
+    ``bag_missing`` how many messages its metadata counts that were no longer in it.
     """
 
     sample_rate: float
@@ -55,6 +56,7 @@ class RunHistory:
     timing: dict[str, float] = field(default_factory=dict)
     controller_limited_steps: int | None = None
     bag_recovered: bool = False
+    bag_missing: int = 0
 
     @property
     def steps(self) -> int:
