@@ -120,7 +120,7 @@ def test_a_bag_cut_to_100_bytes_is_reported_as_recovered_with_no_steps(
     # every message its metadata counts (written after the data, at the last flush) is gone: flagged
     assert summary['bag_missing_messages'] == sum(bag_message_counts(bag).values()) > 0
     code, out, err = report(capsys, bag, '--out', tmp_path / 'plots')
-    assert f"{summary['bag_missing_messages']} messages its metadata.yaml counts are no longer in it" in out
+    assert f'{summary["bag_missing_messages"]} messages its metadata.yaml counts are no longer in it' in out
     code, out, err = report(capsys, bags / 'run', '--json', '--out', tmp_path / 'intact_plots')
     assert (json.loads(out)['bag_recovered'], json.loads(out)['bag_missing_messages']) == (False, 0)
 
