@@ -16,11 +16,12 @@ import struct
 import subprocess
 import sys
 import threading
+import weakref
 from collections import deque
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 import yaml
@@ -133,7 +134,7 @@ class BagWriter:
         assert replies is not None
         self._pipe, self._replies = pipe, replies
         opening = pickle.dumps(spec)
-        self._send(FRAME.pack(Frame.OPEN, 0, 0, len(opening)) + opening)
+        _send(self._pipe, FRAME.pack(Frame.OPEN, 0, 0, len(opening)) + opening)
         ready, _, _ = select.select([self._replies], [], [], START_TIMEOUT)
         answer = self._replies.readline().decode(errors='replace').strip() if ready else 'no answer'
         if answer != 'ok':
@@ -142,8 +143,16 @@ class BagWriter:
                 self._process.kill()
             self._process.wait(timeout=START_TIMEOUT)
             raise reply_error(answer) or OSError(f'{path}: the bag writing process ended ({answer!r})')
-        self._sender = threading.Thread(target=self._send_batches, name=f'bag sender of {path}', daemon=True)
-        self._listener = threading.Thread(target=self._listen, name=f'bag replies of {path}', daemon=True)
+        # The threads hold the writer weakly: one dropped unclosed is collected, and its writing process
+        # then finishes the bag (as when this process dies).
+        owner = weakref.ref(self)
+        self._sender = threading.Thread(
+            target=_send_batches, args=(owner, self._frames, self._wake, self._pipe), name=f'bag sender of {path}'
+        )
+        self._listener = threading.Thread(
+            target=_listen, args=(owner, self._replies, self._flushed), name=f'bag replies of {path}'
+        )
+        self._sender.daemon = self._listener.daemon = True
         self._sender.start()
         self._listener.start()
 
@@ -201,49 +210,66 @@ class BagWriter:
         if self.error is not None:
             raise self.error
 
-    # --- the threads -----------------------------------------------------------------------------
-    def _send(self, data: bytes) -> None:
-        try:
-            self._pipe.write(data)
-            self._pipe.flush()
-        except (BrokenPipeError, ValueError):  # the writing process ended (its reply says why)
-            pass
-
-    def _send_batches(self) -> None:
-        """The sender thread: every :data:`BATCH_PERIOD` s (or when woken), pass the queued frames on."""
-        frames = self._frames
-        while True:
-            self._wake.wait(BATCH_PERIOD)
-            self._wake.clear()
-            batch = []
-            while frames:
-                batch.append(frames.popleft())
-            if batch:
-                self._send(b''.join(batch))
-            if self._last_frame_queued and not frames:
-                return
-
-    def _listen(self) -> None:
-        """The reply thread: note the writing process's errors and flushes until it ends."""
-        for raw in self._replies:
-            line = raw.decode(errors='replace').strip()
-            error = reply_error(line)
-            with self._flushed:
-                if error is not None:
-                    self.error = self.error or error
-                elif line == 'flushed':
-                    self._flush_count += 1
-                self._flushed.notify_all()
-        with self._flushed:
-            if self.error is None and not self._closed:
-                self.error = OSError(f'{self.path}: the bag writing process ended during the run (it recovers)')
-            self._flushed.notify_all()
-
     def __enter__(self) -> BagWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _send(pipe: IO[bytes], data: bytes) -> None:
+    try:
+        pipe.write(data)
+        pipe.flush()
+    except (BrokenPipeError, ValueError):  # the writing process ended (its reply says why)
+        pass
+
+
+def _send_batches(owner: weakref.ref[BagWriter], frames: deque[bytes], wake: threading.Event, pipe: IO[bytes]) -> None:
+    """A writer's sender thread: every :data:`BATCH_PERIOD` s (or when woken), pass the queued frames on.
+
+    It ends once the writer's close has been queued and sent, or once the writer is gone unclosed
+    (then it queues the close itself).
+    """
+    while True:
+        wake.wait(BATCH_PERIOD)
+        wake.clear()
+        writer = owner()
+        last = writer is None or writer._last_frame_queued
+        if writer is None:
+            frames.append(FRAME.pack(Frame.CLOSE, 0, 0, 0))
+        del writer  # not held while waiting
+        batch = []
+        while frames:
+            batch.append(frames.popleft())
+        if batch:
+            _send(pipe, b''.join(batch))
+        if last and not frames:
+            if owner() is None:
+                pipe.close()
+            return
+
+
+def _listen(owner: weakref.ref[BagWriter], replies: IO[bytes], flushed: threading.Condition) -> None:
+    """A writer's reply thread: note the writing process's errors and flushes until it ends."""
+    for raw in replies:
+        line = raw.decode(errors='replace').strip()
+        error = reply_error(line)
+        writer = owner()
+        if writer is not None:
+            with flushed:
+                if error is not None:
+                    writer.error = writer.error or error
+                elif line == 'flushed':
+                    writer._flush_count += 1
+                flushed.notify_all()
+        del writer  # not held while waiting
+    writer = owner()
+    if writer is not None:
+        with flushed:
+            if writer.error is None and not writer._closed:
+                writer.error = OSError(f'{writer.path}: the bag writing process ended during the run (it recovers)')
+            flushed.notify_all()
 
 
 @dataclass(frozen=True)

@@ -73,6 +73,22 @@ def test_bag_read_by_independent_mcap_reader(tmp_path: Path) -> None:
         assert topic_steps == list(range(20))
 
 
+def test_a_writer_dropped_unclosed_leaves_no_process_and_a_whole_bag(tmp_path: Path) -> None:
+    import gc
+
+    builder = LoopPublisherMessage(Topic.DESIRED, 1000.0)
+    writer = BagWriter(tmp_path / 'run', {'/desired': MESSAGE_TYPES[Topic.DESIRED]}, {'riac.sample_rate': '1000.0'})
+    process = writer._process
+    for step in range(50):
+        writer.write('/desired', step * 10**6, serialize_message(builder.fill(step, [0.0])))
+    del writer
+    gc.collect()  # its threads hold it weakly: nothing keeps it
+    assert process.wait(timeout=30.0) == 0
+    run = read_run_bag(tmp_path / 'run')
+    assert not run.recovered
+    np.testing.assert_array_equal(run['desired'].step, np.arange(50))
+
+
 def test_existing_bag_is_not_overwritten(tmp_path: Path) -> None:
     (tmp_path / 'run').mkdir()
     with pytest.raises(FileExistsError, match='exists already'):
