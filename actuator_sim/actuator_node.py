@@ -23,15 +23,14 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from rclpy.timer import Timer
-from sensor_msgs.msg import JointState
 
 from actuator_sim.actuator import ActuatorConfig, ServoHydraulicActuator
 from actuator_sim.interlocks import ACTUATOR_LOOP_SCHEMA, END_OF_RUN, Interlock, InterlockConfig
 from actuator_sim.mr_damper import MRDamperConfig
 from riac_msgs_py.cdr import JointStateEncoder, JointStateValues
+from riac_msgs_py.loop_bus import LoopBus
 from riac_msgs_py.node_support import AppliedPublisher, SteppedNode, check_finite, run_node
 from riac_msgs_py.parameters import Param, Schema, load_parameter_files
-from riac_msgs_py.qos import loop_qos
 from riac_msgs_py.status import SATURATED_PREFIX, NodeName, StatusKey
 from riac_msgs_py.topics import JOINT_NAMES, Topic
 
@@ -66,17 +65,18 @@ def _forces(message: JointStateValues) -> tuple[float, ...]:
 class ActuatorNode(SteppedNode):
     """Wrap :class:`actuator_sim.actuator.ServoHydraulicActuator` on the loop topics."""
 
-    def __init__(self, params_files: Sequence[str], cli_args: Sequence[str] | None = None) -> None:
-        super().__init__(NodeName.ACTUATOR, NODE_SCHEMA, params_files, cli_args)
+    def __init__(
+        self, params_files: Sequence[str], cli_args: Sequence[str] | None = None, *, bus: LoopBus | None = None
+    ) -> None:
+        super().__init__(NodeName.ACTUATOR, NODE_SCHEMA, params_files, cli_args, bus)
         self.actuator = ServoHydraulicActuator(ActuatorConfig.from_values(self.values))
         rest_force = specimen_rest_force(params_files) if self.values['csi.rest_force_from_damper'] else 0.0
         self.actuator.reset(rest_force)
         self.interlock = Interlock(InterlockConfig.from_values(self.values).within(self.actuator.config))
         self.measured = JointStateEncoder(JOINT_NAMES[Topic.MEASURED], self.sample_rate)
         self.piston = JointStateEncoder(JOINT_NAMES[Topic.PISTON], self.sample_rate)
-        qos = loop_qos()
-        self.measured_publisher = self.create_publisher(JointState, Topic.MEASURED.value, qos)
-        self.piston_publisher = self.create_publisher(JointState, Topic.PISTON.value, qos)
+        self.measured_publisher = self.create_loop_publisher(Topic.MEASURED.value)
+        self.piston_publisher = self.create_loop_publisher(Topic.PISTON.value)
         self.applied = AppliedPublisher(self, self.sample_rate)
         self.setup_inputs((Topic.COMMAND, _command), {Topic.FORCE: (-1, (0.0, rest_force), _forces)})
         self.next_step = 0

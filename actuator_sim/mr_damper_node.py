@@ -12,12 +12,10 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from sensor_msgs.msg import JointState
-
 from actuator_sim.mr_damper import MR_DAMPER_SCHEMA, LoadCell, MRDamperConfig, make_specimen
 from riac_msgs_py.cdr import JointStateEncoder, JointStateValues
+from riac_msgs_py.loop_bus import LoopBus
 from riac_msgs_py.node_support import SteppedNode, check_finite, run_node
-from riac_msgs_py.qos import loop_qos
 from riac_msgs_py.status import NodeName, StatusKey
 from riac_msgs_py.topics import JOINT_NAMES, Topic
 
@@ -32,15 +30,17 @@ def _piston(message: JointStateValues) -> tuple[float, ...]:
 class MRDamperNode(SteppedNode):
     """Wrap the specimen of :func:`actuator_sim.mr_damper.make_specimen` and its load cell on the loop topics."""
 
-    def __init__(self, params_files: Sequence[str], cli_args: Sequence[str] | None = None) -> None:
-        super().__init__(NodeName.MR_DAMPER, MR_DAMPER_SCHEMA, params_files, cli_args)
+    def __init__(
+        self, params_files: Sequence[str], cli_args: Sequence[str] | None = None, *, bus: LoopBus | None = None
+    ) -> None:
+        super().__init__(NodeName.MR_DAMPER, MR_DAMPER_SCHEMA, params_files, cli_args, bus)
         config = MRDamperConfig.from_values(self.values)
         self.damper = make_specimen(config)
         self.load_cell = LoadCell(config)
         self.damper.reset()
         self.load_cell.reset()
         self.force = JointStateEncoder(JOINT_NAMES[Topic.FORCE], self.sample_rate)
-        self.force_publisher = self.create_publisher(JointState, Topic.FORCE.value, loop_qos())
+        self.force_publisher = self.create_loop_publisher(Topic.FORCE.value)
         self.setup_inputs((Topic.PISTON, _piston), {})
 
     def compute_step(self, step: int, inputs: dict[str, tuple[float, ...]]) -> None:

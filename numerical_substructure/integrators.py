@@ -224,6 +224,9 @@ class Integrator:
         self._parts_first = tuple(
             np.ascontiguousarray(self.maps.committed_first[k * n : (k + 1) * n]) for k in range(3)
         )
+        self._committed_rows = np.ascontiguousarray(self.maps.committed)
+        self._committed_first = np.ascontiguousarray(self.maps.committed_first)
+        self._state = np.zeros(3 * n)
         #: The maps from the committed s to the floors' displacements: of step 0, and of the steps after it.
         self.floor_maps = (self._parts_first[0], self._parts[0])
         #: What :func:`integrator_commit` is given before the force: the maps and the state, in its order.
@@ -276,6 +279,20 @@ class Integrator:
     def commit(self, f_e: float) -> None:
         """Accept step i with the specimen's measured restoring force f_e[i] (N)."""
         integrator_commit(self.arrays, f_e)
+
+    def committed_state(self) -> NDArray[np.float64]:
+        """[x, v, a] of the last committed step in one array of 3n, by one product (the node's step).
+
+        The array is the integrator's own, overwritten at the next call: copy what is kept.
+        """
+        steps = self.steps
+        out = self._state
+        if steps == 0:
+            n = self._n
+            out[:n], out[n : 2 * n], out[2 * n :] = self._x0, self._v0, 0.0
+        else:
+            product(self._committed_first if steps == 1 else self._committed_rows, self._previous, out)
+        return out
 
     def _committed(self, part: int) -> NDArray[np.float64]:
         """Part 0, 1, 2 (x, v, a) of the last committed step."""

@@ -20,17 +20,19 @@ import threading
 import time
 from collections.abc import Sequence
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
 
 from numerical_substructure.integrators import make_integrator
 from numerical_substructure.pacing import Begin, Commit, DeadlinePacer, Fault, garbage_collection_paused
 from numerical_substructure.substructure_config import SUBSTRUCTURE_SCHEMA, SubstructureConfig
 from riac_msgs_py.cdr import JointStateDecoder, JointStateEncoder, encode_clock
+from riac_msgs_py.compiled import product
+from riac_msgs_py.loop_bus import LoopBus
 from riac_msgs_py.node_support import RiacNode, check_finite, run_node, watchdog_period
 from riac_msgs_py.parameters import Param, Schema
-from riac_msgs_py.qos import clock_qos, loop_qos
+from riac_msgs_py.qos import clock_qos
 from riac_msgs_py.status import PACING_NODE, NodeName, StatusKey, StatusText, run_of
 from riac_msgs_py.topics import JOINT_NAMES, Topic, carries_effort, floor_names
 
@@ -61,8 +63,10 @@ NODE_SCHEMA = Schema(SUBSTRUCTURE_SCHEMA.node, SUBSTRUCTURE_SCHEMA.params + PACI
 class SubstructureNode(RiacNode):
     """Integrate the frame and pace the run; see the module docstring."""
 
-    def __init__(self, params_files: Sequence[str], cli_args: Sequence[str] | None = None) -> None:
-        super().__init__(PACING_NODE, NODE_SCHEMA, params_files, cli_args)
+    def __init__(
+        self, params_files: Sequence[str], cli_args: Sequence[str] | None = None, *, bus: LoopBus | None = None
+    ) -> None:
+        super().__init__(PACING_NODE, NODE_SCHEMA, params_files, cli_args, bus)
         config = SubstructureConfig.from_values(self.values)
         self.integrator = make_integrator(config)
         self.integrator.reset()
@@ -72,17 +76,18 @@ class SubstructureNode(RiacNode):
         self.desired = JointStateEncoder(
             JOINT_NAMES[Topic.DESIRED], self.sample_rate, effort=carries_effort(Topic.DESIRED)
         )
-        self.desired_publisher = self.create_publisher(JointState, Topic.DESIRED.value, loop_qos())
+        self.desired_publisher = self.create_loop_publisher(Topic.DESIRED.value)
         self.response = JointStateEncoder(floor_names(config.dofs), self.sample_rate)
         frame = self.integrator.frame
-        self._mass, self._ground_inertia = frame.M, frame.M @ frame.influence
-        self.response_publisher = self.create_publisher(JointState, Topic.RESPONSE.value, loop_qos())
+        self._dofs = frame.n_dof
+        self._mass = np.ascontiguousarray(frame.M)
+        self._ground_inertia: list[float] = (frame.M @ frame.influence).tolist()
+        self._mass_times_a = np.zeros(frame.n_dof)
+        self.response_publisher = self.create_loop_publisher(Topic.RESPONSE.value)
         self.publish_clock: bool = self.values['clock.publish']
         self.clock_publisher = self.create_publisher(Clock, Topic.CLOCK.value, clock_qos())
         self.force = JointStateDecoder(JOINT_NAMES[Topic.FORCE], self.sample_rate)
-        self.force_subscription = self.create_subscription(
-            JointState, Topic.FORCE.value, self.force_callback, loop_qos(), raw=True
-        )
+        self.force_subscription = self.create_loop_subscription(Topic.FORCE.value, self.force_callback)
         self.next_commit = 0
         self.published_at = [0.0] * self.record_steps
         self.pacer = DeadlinePacer(self.sample_rate, self.record_steps, self.values['timing.late_fault_steps'])
@@ -158,10 +163,13 @@ class SubstructureNode(RiacNode):
         """
         integrator = self.integrator
         integrator.commit(f_e)
-        net_force = self._mass @ integrator.a + self._ground_inertia * float(self.acceleration[step])
-        self.response_publisher.publish(
-            self.response.encode(step, integrator.x.tolist(), integrator.v.tolist(), net_force.tolist())
-        )
+        state = integrator.committed_state()
+        n = self._dofs
+        product(self._mass, state[2 * n :], self._mass_times_a)
+        a_g = float(self.acceleration[step])
+        values = state.tolist()
+        net_force = [f + m * a_g for f, m in zip(self._mass_times_a.tolist(), self._ground_inertia, strict=True)]
+        self.response_publisher.publish(self.response.encode(step, values[:n], values[n : 2 * n], net_force))
         self.next_commit = step + 1
         self.step_finished()
 

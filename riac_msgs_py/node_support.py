@@ -29,13 +29,14 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 from rclpy.timer import Timer
-from sensor_msgs.msg import JointState
 
 from riac_msgs_py.cdr import JointStateDecoder, JointStateEncoder, JointStateValues
 from riac_msgs_py.errors import ParameterError
+from riac_msgs_py.loop_bus import Callback, LoopBus
+from riac_msgs_py.loop_endpoints import LoopPublisher, LoopSubscription
 from riac_msgs_py.messages import status_message, status_values
 from riac_msgs_py.parameters import Schema, Sourced, load_parameter_files, node_values
-from riac_msgs_py.qos import loop_qos, status_qos
+from riac_msgs_py.qos import status_qos
 from riac_msgs_py.ros_parameters import (
     declare_schema,
     param_overrides_from_args,
@@ -78,6 +79,8 @@ class RiacNode(Node):
         The parameter files it was started with (for validation messages).
     cli_args : sequence of str, optional
         ROS arguments for this node alone (composed runs); default: the process's.
+    bus : LoopBus, optional
+        The loop of a composed run (:mod:`riac_msgs_py.loop_bus`); default: the loop topics over DDS only.
     """
 
     def __init__(
@@ -86,6 +89,7 @@ class RiacNode(Node):
         schema: Schema,
         params_files: Sequence[str],
         cli_args: Sequence[str] | None = None,
+        bus: LoopBus | None = None,
     ) -> None:
         super().__init__(
             name,
@@ -93,6 +97,7 @@ class RiacNode(Node):
             use_global_arguments=cli_args is None,
         )
         self.kind = NodeName(name)
+        self.bus = bus
         self.params_files = tuple(params_files)
         self._steady_clock = Clock(clock_type=ClockType.STEADY_TIME)
         args = list(cli_args) if cli_args is not None else ['--ros-args', *_params_file_args(params_files)]
@@ -112,6 +117,14 @@ class RiacNode(Node):
         self._status_subscription = self.create_subscription(
             DiagnosticArray, Topic.STATUS.value, self.status_callback, status_qos()
         )
+
+    def create_loop_publisher(self, topic: str) -> LoopPublisher:
+        """A publisher of the loop topic ``topic`` (serialized JointState; on the bus too in a composed run)."""
+        return LoopPublisher(self, topic, self.bus)
+
+    def create_loop_subscription(self, topic: str, callback: Callback) -> LoopSubscription:
+        """A subscription to the loop topic ``topic``: ``callback`` gets each serialized message (bus or DDS)."""
+        return LoopSubscription(self, topic, callback, self.bus)
 
     def sourced(self, keys: Sequence[str]) -> dict[str, Any]:
         """:attr:`values` with ``keys`` as :class:`Sourced` from the parameter file that set them, where one did.
@@ -388,21 +401,14 @@ class SteppedNode(RiacNode):
             {topic.value: initial for topic, (_offset, initial, _extract) in others.items()},
         )
         self._last_arrival: dict[str, float | None] = dict.fromkeys(self.inputs.offsets)
-        qos = loop_qos()
         self._input_subscriptions = [
-            self.create_subscription(
-                JointState,
-                trigger_topic.value,
-                self._input_callback(trigger_topic, trigger_extract, True),
-                qos,
-                raw=True,
+            self.create_loop_subscription(
+                trigger_topic.value, self._input_callback(trigger_topic, trigger_extract, True)
             )
         ]
         for topic, (_offset, _initial, extract) in others.items():
             self._input_subscriptions.append(
-                self.create_subscription(
-                    JointState, topic.value, self._input_callback(topic, extract, False), qos, raw=True
-                )
+                self.create_loop_subscription(topic.value, self._input_callback(topic, extract, False))
             )
         self._first_step_at: float | None = None
         self._publishers_checked = False
@@ -512,9 +518,9 @@ class SteppedNode(RiacNode):
 class AppliedPublisher:
     """Publish ``applied`` (see :mod:`riac_msgs_py.topics`) for a node that drives an actuator, CDR-encoded."""
 
-    def __init__(self, node: Node, sample_rate: float) -> None:
+    def __init__(self, node: RiacNode, sample_rate: float) -> None:
         self.sample_rate = sample_rate
-        self.publisher = node.create_publisher(JointState, Topic.APPLIED.value, loop_qos())
+        self.publisher = node.create_loop_publisher(Topic.APPLIED.value)
         self.encoder = JointStateEncoder(JOINT_NAMES[Topic.APPLIED], sample_rate)
         self._x_m = 0.0
 

@@ -8,11 +8,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from sensor_msgs.msg import JointState
-
 from riac_msgs_py.cdr import JointStateEncoder, JointStateValues
+from riac_msgs_py.loop_bus import LoopBus
 from riac_msgs_py.node_support import SteppedNode, check_finite, run_node
-from riac_msgs_py.qos import loop_qos
 from riac_msgs_py.status import NodeName, StatusKey
 from riac_msgs_py.topics import JOINT_NAMES, Topic
 from riac_ros.control.config import CONTROLLER_SCHEMA, ControllerConfig
@@ -30,13 +28,15 @@ def _position(message: JointStateValues) -> tuple[float, ...]:
 class ControllerNode(SteppedNode):
     """Wrap :func:`riac_ros.control.controller.make_controller` on the loop topics."""
 
-    def __init__(self, params_files: Sequence[str], cli_args: Sequence[str] | None = None) -> None:
-        super().__init__(NodeName.RIAC_CONTROLLER, CONTROLLER_SCHEMA, params_files, cli_args)
+    def __init__(
+        self, params_files: Sequence[str], cli_args: Sequence[str] | None = None, *, bus: LoopBus | None = None
+    ) -> None:
+        super().__init__(NodeName.RIAC_CONTROLLER, CONTROLLER_SCHEMA, params_files, cli_args, bus)
         config = ControllerConfig.from_values(self.values)
         self.controller = make_controller(config)
         self.controller.reset()
         self.command = JointStateEncoder(JOINT_NAMES[Topic.COMMAND], self.sample_rate)
-        self.command_publisher = self.create_publisher(JointState, Topic.COMMAND.value, loop_qos())
+        self.command_publisher = self.create_loop_publisher(Topic.COMMAND.value)
         self.setup_inputs((Topic.DESIRED, _position), {Topic.MEASURED: (-1, (0.0,), _position)})
         self.get_logger().info(f'compensator {config.compensator}, {self.sample_rate:g} Hz')
 

@@ -30,12 +30,11 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.duration import Duration
 from rclpy.qos import LivelinessPolicy, QoSProfile
-from rclpy.subscription import Subscription
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from sensor_msgs.msg import JointState
 
 from riac_msgs_py.bag import FLUSH_PERIOD, SAMPLE_RATE_KEY, BagWriter
 from riac_msgs_py.errors import ParameterError
+from riac_msgs_py.loop_bus import LoopBus
 from riac_msgs_py.messages import status_values
 from riac_msgs_py.node_support import ACK_TIMEOUT, RiacNode, run_node
 from riac_msgs_py.parameters import Param, Schema, Sourced
@@ -120,8 +119,10 @@ RECORDER_SCHEMA = Schema(
 class RecorderNode(RiacNode):
     """Record a run; see the module docstring."""
 
-    def __init__(self, params_files: Sequence[str], cli_args: Sequence[str] | None = None) -> None:
-        super().__init__(NodeName.RECORDER, RECORDER_SCHEMA, params_files, cli_args)
+    def __init__(
+        self, params_files: Sequence[str], cli_args: Sequence[str] | None = None, *, bus: LoopBus | None = None
+    ) -> None:
+        super().__init__(NodeName.RECORDER, RECORDER_SCHEMA, params_files, cli_args, bus)
         self.path = Path(self.values['bag.path'])
         self.loop_names = {topic: self.resolve_topic_name(topic.value) for topic in LOOP_TOPICS}
         self.status_name = self.resolve_topic_name(Topic.STATUS.value)
@@ -149,16 +150,13 @@ class RecorderNode(RiacNode):
         self._closing = False
         self._last_message = self._last_tick = time.monotonic()
         self._ended: set[str] = set()
-        self._recording: list[Subscription] = [
-            self.create_subscription(JointState, name, self._writer_callback(name), qos, raw=True)
+        self._by_name = {
+            name: self.create_loop_subscription(name, self._writer_callback(name))
             for name in (*self.loop_names.values(), self.applied_name)
-        ]
-        self._recording.append(
-            self.create_subscription(
-                DiagnosticArray, self.status_name, self._writer_callback(self.status_name), status_qos(), raw=True
-            )
+        }
+        self._status_recording = self.create_subscription(
+            DiagnosticArray, self.status_name, self._writer_callback(self.status_name), status_qos(), raw=True
         )
-        self._by_name = dict(zip((*self.loop_names.values(), self.applied_name), self._recording, strict=False))
         self._heard: set[str] = set()
         self._expected_names = self.expected_topics()
         self._ready = False

@@ -25,6 +25,7 @@ ROS_MODULES = {
     'actuator_sim.bridge.node',
     'actuator_sim.mr_damper_node',
     'numerical_substructure.node',
+    'riac_msgs_py.loop_endpoints',
     'riac_msgs_py.messages',
     'riac_msgs_py.node_support',
     'riac_msgs_py.qos',

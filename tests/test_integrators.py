@@ -279,3 +279,17 @@ def test_bench_reports_every_kind() -> None:
     costs = measure_step_costs(steps=200, repeats=1)
     assert set(costs) == set(INTEGRATOR_KINDS)
     assert all(cost > 0 for cost in costs.values())
+
+
+@pytest.mark.parametrize('kind', KINDS)
+def test_committed_state_is_x_v_and_a_in_one_array_at_every_step(kind: IntegratorKind) -> None:
+    # The pacing node's one product must give what x, v and a give (step 0, step 1's maps, and after).
+    integrator = Integrator(Frame.shear_building(), 1 / 1024, kind)
+    integrator.reset([0.01, 0.02, 0.03], [0.1, 0.0, -0.1])
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        np.testing.assert_array_equal(
+            integrator.committed_state(), np.concatenate([integrator.x, integrator.v, integrator.a])
+        )
+        integrator.trial(float(rng.standard_normal()))
+        integrator.commit(float(100 * rng.standard_normal()))

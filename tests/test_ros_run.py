@@ -6,6 +6,7 @@ Each run is a ``riac run`` subprocess (as a user starts it), on this test proces
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from collections import defaultdict
@@ -21,6 +22,7 @@ from riac_msgs_py.parameters import load_parameter_files
 from riac_msgs_py.status import SIM_RUN
 from riac_msgs_py.stepping import FRAME_ID, step_from_stamp
 from riac_msgs_py.topics import LOOP_TOPICS
+from riac_ros.run.domain import DomainLease
 
 pytest.importorskip('rclpy')
 mcap_reader = pytest.importorskip('mcap.reader')
@@ -82,6 +84,74 @@ def test_multi_process_lockstep_run_equals_the_offline_engine(offline: dict[str,
     assert set(run['exit_codes'].values()) == {0}
     for key in TRACKING_KEYS:
         assert run[key] == pytest.approx(offline[key], rel=1e-9, abs=1e-15), key
+
+
+def test_composed_run_through_dds_equals_the_direct_loop(composed: dict[str, Any], tmp_path: Path) -> None:
+    # --dds-loop: the same nodes pass the loop through DDS (as separate processes do) instead of direct calls.
+    run = riac_run(tmp_path, '--dds-loop')
+    assert run['fault'] is None
+    for key in TRACKING_KEYS:
+        assert run[key] == pytest.approx(composed[key], rel=1e-12, abs=1e-15), key
+
+
+#: An observer in a process of its own, as ``ros2 topic echo`` would be: step -> position of two loop topics.
+OBSERVER = """
+import json, sys, time
+import rclpy
+from sensor_msgs.msg import JointState
+from riac_msgs_py.cdr import decode_joint_state
+from riac_msgs_py.qos import loop_qos
+
+sample_rate, steps = float(sys.argv[1]), int(sys.argv[2])
+heard = {'/desired': {}, '/force': {}}
+
+
+def hear(topic):
+    def callback(data):
+        message = decode_joint_state(data, sample_rate)
+        heard[topic][message.step] = message.position[0]
+    return callback
+
+
+rclpy.init()
+node = rclpy.create_node('observer')
+for topic in heard:
+    node.create_subscription(JointState, topic, hear(topic), loop_qos(), raw=True)
+print('subscribed', flush=True)
+deadline = time.monotonic() + 150.0
+while time.monotonic() < deadline and not all(steps - 1 in topic for topic in heard.values()):
+    rclpy.spin_once(node, timeout_sec=0.1)
+print(json.dumps(heard))
+"""
+
+
+def test_a_composed_run_publishes_its_loop_topics_to_an_observer_in_another_process(tmp_path: Path) -> None:
+    # The direct loop still publishes every loop message on DDS, for ros2 topic echo, ros2 bag record, rqt.
+    lease = DomainLease()  # a domain no other run holds; riac run --domain takes it once let go
+    domain = lease.domain
+    lease.release()
+    command = [sys.executable, '-c', OBSERVER, repr(FS), str(STEPS)]
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    observer = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        assert observer.stdout is not None
+        assert observer.stdout.readline().strip() == 'subscribed'
+        run = riac_run(tmp_path / 'run', '--domain', str(domain))
+        assert run['domain_id'] == domain
+        out, err = observer.communicate(timeout=170)
+    finally:
+        observer.kill()
+    assert observer.returncode == 0, err[-3000:]
+    heard = json.loads(out.splitlines()[-1])
+    bag = read_run_bag(Path(run['bag']))
+    for topic in ('desired', 'force'):
+        # An observer that falls behind a lockstep run loses what left the history (KEEP_LAST, the README's
+        # Bags); what it hears is the run's, to the last step.
+        steps = {int(step): value for step, value in heard['/' + topic].items()}
+        assert STEPS - 1 in steps, topic
+        assert len(steps) >= 256, (topic, len(steps))
+        heard_steps = sorted(steps)
+        np.testing.assert_array_equal([steps[step] for step in heard_steps], bag[topic].position[heard_steps, 0])
 
 
 def test_the_bag_has_one_message_per_step_per_loop_topic_by_an_independent_reader(composed: dict[str, Any]) -> None:

@@ -27,16 +27,14 @@ from __future__ import annotations
 import threading
 from collections.abc import Sequence
 
-from sensor_msgs.msg import JointState
-
 from actuator_sim.actuator import ACTUATOR_SCHEMA
 from actuator_sim.bridge.link import BRIDGE_PARAMS, BridgeLink, BridgeLinkConfig
 from actuator_sim.bridge.protocol import COUNTER_NAMES, TargetStatus, key_file_exposure
 from actuator_sim.interlocks import END_OF_RUN, INTERLOCK_PARAMS, Interlock, InterlockConfig
 from riac_msgs_py.cdr import JointStateEncoder, JointStateValues
+from riac_msgs_py.loop_bus import LoopBus
 from riac_msgs_py.node_support import AppliedPublisher, SteppedNode, check_finite, run_node
 from riac_msgs_py.parameters import Param, Schema
-from riac_msgs_py.qos import loop_qos
 from riac_msgs_py.status import NodeName, StatusKey
 from riac_msgs_py.topics import JOINT_NAMES, Topic
 
@@ -83,8 +81,15 @@ class BridgeNode(SteppedNode):
         actuator without changing the other nodes' settings).
     """
 
-    def __init__(self, params_files: Sequence[str], cli_args: Sequence[str] | None = None, *, name: str = NODE) -> None:
-        super().__init__(name, bridge_schema(name), params_files, cli_args)
+    def __init__(
+        self,
+        params_files: Sequence[str],
+        cli_args: Sequence[str] | None = None,
+        *,
+        name: str = NODE,
+        bus: LoopBus | None = None,
+    ) -> None:
+        super().__init__(name, bridge_schema(name), params_files, cli_args, bus)
         self.interlock = Interlock(InterlockConfig.from_values(self.values, node=name))
         self.link = BridgeLink(BridgeLinkConfig.from_values(self.sourced(SOURCED_KEYS), node=name))
         exposure = key_file_exposure(self.link.config.key_file, key='bridge.key_file')
@@ -98,13 +103,12 @@ class BridgeNode(SteppedNode):
         self._ramp_stop = threading.Event()
         self._finish_lock = threading.Lock()
         self._ended = False
-        qos = loop_qos()
         self.applied = AppliedPublisher(self, self.sample_rate)
         self.measured = JointStateEncoder(JOINT_NAMES[Topic.MEASURED], self.sample_rate)
-        self.measured_publisher = self.create_publisher(JointState, Topic.MEASURED.value, qos)
+        self.measured_publisher = self.create_loop_publisher(Topic.MEASURED.value)
         if self.force_from_target:
             self.force = JointStateEncoder(JOINT_NAMES[Topic.FORCE], self.sample_rate)
-            self.force_publisher = self.create_publisher(JointState, Topic.FORCE.value, qos)
+            self.force_publisher = self.create_loop_publisher(Topic.FORCE.value)
             self.setup_inputs((Topic.COMMAND, _command), {})
         else:
             self.setup_inputs((Topic.COMMAND, _command), {Topic.FORCE: (-1, (0.0,), _measured_force)})

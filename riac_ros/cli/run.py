@@ -42,6 +42,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--mode', choices=[m.value for m in TimingMode], default=None, help='timing mode (ROS engine)')
     parser.add_argument('--processes', action='store_true', help='one process per node (ROS engine)')
     parser.add_argument(
+        '--dds-loop',
+        action='store_true',
+        help='composed: the nodes pass the loop through DDS as separate processes do (default: direct calls, '
+        'topics still published for observers)',
+    )
+    parser.add_argument(
         '--actuator',
         choices=[kind.value for kind in ActuatorKind],
         default=ActuatorKind.SIM.value,
@@ -66,6 +72,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--no-reference', action='store_true', help='leave the complete reference out of the summary')
     parser.add_argument('--no-plots', action='store_true', help='write no plots')
     parser.add_argument('--timeout', type=float, default=600.0, metavar='S', help='ROS engine: give up after S s')
+    parser.add_argument(
+        '--domain',
+        type=int,
+        default=None,
+        metavar='ID',
+        help='ROS engine: the DDS domain (ROS_DOMAIN_ID) to run on, e.g. to watch it with ros2 topic echo '
+        '(default: one no other riac run of this host holds)',
+    )
     add_out_argument(parser)
     add_json_argument(parser)
 
@@ -124,6 +138,8 @@ def run(args: argparse.Namespace) -> int:
             timeout=args.timeout,
             workdir=out,
             actuator=actuator,
+            direct_loop=not args.dds_loop,
+            domain=args.domain,
         )
         history = result.history
         extra.update(result.summary())

@@ -3,7 +3,9 @@
 The merged parameters are written to one parameter file that every node is started with (the
 same file a user would pass to ``ros2 run``), with the run's own settings laid over it: the
 bag path for the recorder, the nodes the pacing node waits for at the start and the recorder
-after a fault. Composed, all nodes share one EventsExecutor in this process; with
+after a fault. Composed, all nodes share one EventsExecutor in this process, and the loop's
+messages pass between them by direct calls (a :class:`riac_msgs_py.loop_bus.LoopBus`; the topics
+are published on DDS as well) unless ``direct_loop`` is off; with
 ``processes``, each node is its console script in a process of its own, talking DDS on this
 host. Either way the run ends when the pacing node says so, and the histories are read back
 from the bag.
@@ -59,7 +61,7 @@ from riac_msgs_py.parameters import (
 )
 from riac_msgs_py.runtime_parameters import RUNTIME_PARAMS, TimingMode, with_runtime
 from riac_msgs_py.status import BRIDGE_RUN, EXECUTABLES, PACING_NODE, SIM_RUN, NodeName, RunNodes, is_reported
-from riac_msgs_py.stop_signals import StopSignals
+from riac_msgs_py.stop_signals import StopSignals, process_ending
 from riac_ros.run.bag_history import history_from_bag, status_summary
 from riac_ros.run.domain import DomainLease
 from riac_ros.run.options import ActuatorKind
@@ -309,6 +311,7 @@ def run_ros(
     actuator: ActuatorKind | str = ActuatorKind.SIM,
     hooks: RunHooks | None = None,
     domain: int | None = None,
+    direct_loop: bool = True,
 ) -> RosRunResult:
     """Run the nodes until the pacing node ends the run (or ``timeout`` s), then read the bag.
 
@@ -330,6 +333,9 @@ def run_ros(
         Fault injection.
     domain : int, optional
         The DDS domain id; default: one no other run of this host holds (:class:`DomainLease`).
+    direct_loop : bool
+        Composed: the nodes hand the loop's messages to one another by direct calls
+        (:mod:`riac_msgs_py.loop_bus`; the topics are still published), else through DDS.
 
     Raises
     ------
@@ -366,7 +372,7 @@ def run_ros(
             if processes:
                 exit_codes, failures = _run_processes(run, params_file, timeout, workdir, hooks, lease.domain, stop)
             else:
-                failures = _run_composed(run, params_file, timeout, hooks, lease.domain, stop)
+                failures = _run_composed(run, params_file, timeout, hooks, lease.domain, stop, direct_loop)
         finally:
             if target is not None:
                 exit_codes[TARGET] = _stop(target, 5.0)
@@ -488,13 +494,20 @@ def _die_with_parent() -> None:
 
 
 def _run_composed(
-    run: RunNodes, params_file: Path, timeout: float, hooks: RunHooks, domain: int, stop: StopSignals
+    run: RunNodes,
+    params_file: Path,
+    timeout: float,
+    hooks: RunHooks,
+    domain: int,
+    stop: StopSignals,
+    direct_loop: bool,
 ) -> dict[str, str]:
-    """Run every node in this process; the nodes' own faults (not reports of a peer's), by node."""
+    """Run every node in this process (the loop on a :class:`LoopBus` if ``direct_loop``); their own faults, by node."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from riac_msgs_py.loop_bus import LoopBus
     from riac_msgs_py.node_support import RiacNode, spin_until_finished
 
     files = [str(params_file)]
@@ -503,13 +516,17 @@ def _run_composed(
     nodes: list[RiacNode] = []
     extra: list[Node] = []
     executor = None
+    bus = LoopBus() if direct_loop else None
     try:
         for name, factory in _node_classes(run).items():
             cli_args = ['--ros-args', '--params-file', str(params_file), *hooks.node_arguments.get(name, ())]
-            nodes.append(factory(files, cli_args))
+            nodes.append(factory(files, cli_args, bus=bus))
         if hooks.extra_nodes is not None:
             extra.extend(hooks.extra_nodes(RunControl({})))
         executor = EventsExecutor()
+        if bus is not None:
+            bus.wire()
+            bus.attach(executor)
         for node in (*nodes, *extra):
             executor.add_node(node)
         if not spin_until_finished(executor, nodes, timeout, stop):
@@ -531,7 +548,7 @@ def _run_composed(
                 teardown.callback(node.wait_for_acks)
 
 
-def _node_classes(run: RunNodes) -> dict[NodeName, Callable[[Sequence[str], Sequence[str]], Any]]:
+def _node_classes(run: RunNodes) -> dict[NodeName, Callable[..., Any]]:
     """Node name -> class, in ``run``'s start order."""
     from actuator_sim.actuator_node import ActuatorNode
     from actuator_sim.bridge.node import BridgeNode
@@ -540,7 +557,7 @@ def _node_classes(run: RunNodes) -> dict[NodeName, Callable[[Sequence[str], Sequ
     from riac_ros.controller_node import ControllerNode
     from riac_ros.recorder_node import RecorderNode
 
-    classes: dict[NodeName, Callable[[Sequence[str], Sequence[str]], Any]] = {
+    classes: dict[NodeName, Callable[..., Any]] = {
         NodeName.RECORDER: RecorderNode,
         NodeName.MR_DAMPER: MRDamperNode,
         NodeName.ACTUATOR: ActuatorNode,
@@ -600,7 +617,7 @@ class _Supervisor:
         for name, process in self.processes.items():
             code = process.poll()
             if code is not None and code not in NODE_EXITS and name not in self.failures:
-                self.failures[name] = f'process ended {_ending(code)} during the run'
+                self.failures[name] = f'process ended {process_ending(code)} during the run'
                 self._failed_at = self._failed_at or time.monotonic()
         overdue = self._failed_at is not None and time.monotonic() - self._failed_at > FAILURE_GRACE
         if stop.received is not None:
@@ -622,11 +639,6 @@ class _Supervisor:
             if process.poll() is None:
                 process.send_signal(signal.SIGCONT)
                 process.send_signal(signum)
-
-
-def _ending(code: int) -> str:
-    """How a process ended, in words (``by SIGKILL``, ``with exit code 3``)."""
-    return f'by {signal.Signals(-code).name}' if code < 0 else f'with exit code {code}'
 
 
 def _init_rclpy(control: RunControl, domain: int) -> RunControl:
