@@ -58,6 +58,8 @@ MEASURE_KEYS = {
     'rclpy_floor_steps_per_s',
     'lockstep_composed_floor_ratio',
     'lockstep_composed_wall_s',
+    'lockstep_composed_dds_steps_per_s',
+    'lockstep_composed_dds_floor_ratio',
     'lockstep_processes_steps_per_s',
     'lockstep_processes_wall_s',
     'realtime_deadline_miss_rate',
@@ -222,6 +224,10 @@ def test_the_floor_ratio_is_the_composed_rate_over_the_floors_repeat_by_repeat(
     ratios = [c / f for c, f in zip(composed, floor, strict=True)]
     assert measures['lockstep_composed_floor_ratio']['samples'] == pytest.approx(ratios, rel=1e-12)
     assert measures['lockstep_composed_floor_ratio']['goal'] == 0.7
+    through_dds = measures['lockstep_composed_dds_steps_per_s']['samples']
+    assert measures['lockstep_composed_dds_floor_ratio']['samples'] == pytest.approx(
+        [c / f for c, f in zip(through_dds, floor, strict=True)], rel=1e-12
+    )
 
 
 def test_the_floor_has_the_runs_nodes_and_topics_and_every_message_arrives() -> None:

@@ -361,9 +361,15 @@ def loop_steps_per_second(bag: Path) -> float:
 
 
 def ros_run(
-    parameter_set: ParameterSet, workdir: Path, *, processes: bool = False, actuator: ActuatorKind = ActuatorKind.SIM
+    parameter_set: ParameterSet,
+    workdir: Path,
+    *,
+    processes: bool = False,
+    actuator: ActuatorKind = ActuatorKind.SIM,
+    direct_loop: bool = True,
 ) -> RosRunResult:
-    """One ROS run in the new directory ``workdir`` (its bag, parameter file and logs there).
+    """One ROS run in the new directory ``workdir`` (its bag, parameter file and logs there); composed:
+    the loop by direct calls, or (not ``direct_loop``) through DDS.
 
     Raises
     ------
@@ -377,7 +383,13 @@ def ros_run(
     timeout = RUN_TIMEOUT_BASE + RUN_TIMEOUT_PER_S * duration
     try:
         return run_ros(
-            parameter_set, bag=workdir / 'bag', processes=processes, timeout=timeout, workdir=workdir, actuator=actuator
+            parameter_set,
+            bag=workdir / 'bag',
+            processes=processes,
+            timeout=timeout,
+            workdir=workdir,
+            actuator=actuator,
+            direct_loop=direct_loop,
         )
     except (KeyError, ValueError, FileNotFoundError) as exc:
         raise RiacError(f'ROS run in {workdir} left no complete bag (timeout {timeout:g} s): {exc}') from exc
@@ -401,15 +413,17 @@ def rclpy_floor_run(steps: int, sample_rate: float, floors: int = 1) -> float:
         raise RiacError(str(exc)) from exc
 
 
-def ros_lockstep_run(parameter_set: ParameterSet, workdir: Path, *, processes: bool) -> dict[str, float]:
-    """One lockstep ROS run: loop steps/s (from the bag) and wall time including start-up.
+def ros_lockstep_run(
+    parameter_set: ParameterSet, workdir: Path, *, processes: bool, direct_loop: bool = True
+) -> dict[str, float]:
+    """One lockstep ROS run: loop steps/s (from the bag) and wall time including start-up (see :func:`ros_run`).
 
     Raises
     ------
     RiacError
         If the run faulted or did not complete (a broken run measures nothing).
     """
-    result = ros_run(parameter_set, workdir, processes=processes)
+    result = ros_run(parameter_set, workdir, processes=processes, direct_loop=direct_loop)
     fault = result.summary()['fault']
     expected = SubstructureConfig.from_parameters(parameter_set).ground_motion().acceleration.shape[0]
     if fault or result.history.steps != expected:
@@ -529,11 +543,14 @@ def ros_measures(
     lockstep_config = SubstructureConfig.from_parameters(lockstep_set)
     floor_steps, sample_rate = lockstep_config.run_steps(), lockstep_config.sample_rate
     kinds: dict[str, tuple[str, Callable[[Path], dict[str, float]]]] = {
-        # beside its own floor, so that each ratio pairs two measurements of one repeat
+        # beside its own floor and the same run through DDS, so that each ratio pairs measurements of one repeat
         'composed': (
-            'ROS lockstep composed and its rclpy floor',
+            'ROS lockstep composed (direct loop, then through DDS) and its rclpy floor',
             lambda d: {
                 **ros_lockstep_run(lockstep_set, d, processes=False),
+                'dds_steps_per_s': ros_lockstep_run(lockstep_set, d / 'dds', processes=False, direct_loop=False)[
+                    'steps_per_s'
+                ],
                 'floor_steps_per_s': rclpy_floor_run(floor_steps, sample_rate, lockstep_config.dofs),
             },
         ),
@@ -575,10 +592,16 @@ def ros_measures(
     return [
         Measure(
             'lockstep_composed_steps_per_s',
-            'ROS lockstep, composed',
+            'ROS lockstep, composed (the loop by direct calls, topics published)',
             'steps/s',
             column(composed, 'steps_per_s'),
             5000.0,
+        ),
+        Measure(
+            'lockstep_composed_dds_steps_per_s',
+            '  the same, the loop through DDS (--dds-loop)',
+            'steps/s',
+            column(composed, 'dds_steps_per_s'),
         ),
         Measure(
             'rclpy_floor_steps_per_s',
@@ -592,6 +615,12 @@ def ros_measures(
             'ratio',
             tuple(run['steps_per_s'] / run['floor_steps_per_s'] for run in composed),
             FLOOR_RATIO_GOAL,
+        ),
+        Measure(
+            'lockstep_composed_dds_floor_ratio',
+            '  composed lockstep through DDS / rclpy floor',
+            'ratio',
+            tuple(run['dds_steps_per_s'] / run['floor_steps_per_s'] for run in composed),
         ),
         Measure(
             'lockstep_composed_wall_s',
