@@ -11,7 +11,6 @@ import math
 import os
 import pickle
 import select
-import signal
 import struct
 import subprocess
 import sys
@@ -33,6 +32,7 @@ from riac_msgs_py.bag_file import FRAME, METADATA, TYPESTORE, BagSpec, Frame, re
 from riac_msgs_py.cdr import JointStateEncoder, decode_joint_state
 from riac_msgs_py.errors import RiacError, yaml_error_parts
 from riac_msgs_py.mcap_stream import StreamedMessage, stream_messages
+from riac_msgs_py.stop_signals import process_ending
 from riac_msgs_py.topics import JOINT_NAMES, RECORDED_TOPICS, Topic, carries_effort, floor_names
 
 #: header.stamp (sec int32, nanosec uint32) right after the 4-byte CDR encapsulation.
@@ -120,7 +120,6 @@ class BagWriter:
         self._flushed = threading.Condition()
         self._flush_count = 0
         self._closed = False
-        self._last_frame_queued = False
         profiles = {topic: tuple(offered) for topic, offered in (qos or {}).items()}
         spec = BagSpec(path, dict(topics), self.custom_data, profiles, flush_period)
         # the package as this process imports it, wherever it is installed (a checkout, a colcon install)
@@ -198,14 +197,13 @@ class BagWriter:
             return
         self._closed = True
         self._frames.append(FRAME.pack(Frame.CLOSE, 0, 0, 0))
-        self._last_frame_queued = True
         self._wake.set()
         self._sender.join()
         self._pipe.close()
         self._listener.join()
         code = self._process.wait()
         if code and self.error is None:
-            how = f'by {signal.Signals(-code).name}' if code < 0 else f'with exit code {code}'
+            how = process_ending(code)
             self.error = OSError(f'{self.path}: the bag writing process ended {how} (it recovers to its last flush)')
         if self.error is not None:
             raise self.error
@@ -228,26 +226,23 @@ def _send(pipe: IO[bytes], data: bytes) -> None:
 def _send_batches(owner: weakref.ref[BagWriter], frames: deque[bytes], wake: threading.Event, pipe: IO[bytes]) -> None:
     """A writer's sender thread: every :data:`BATCH_PERIOD` s (or when woken), pass the queued frames on.
 
-    It ends once the writer's close has been queued and sent, or once the writer is gone unclosed
-    (then it queues the close itself).
+    It ends once it has sent a close: the writer's, or its own once the writer is gone unclosed.
     """
     while True:
         wake.wait(BATCH_PERIOD)
         wake.clear()
-        writer = owner()
-        last = writer is None or writer._last_frame_queued
-        if writer is None:
+        gone = owner() is None
+        if gone:
             frames.append(FRAME.pack(Frame.CLOSE, 0, 0, 0))
-        del writer  # not held while waiting
         batch = []
         while frames:
             batch.append(frames.popleft())
         if batch:
             _send(pipe, b''.join(batch))
-        if last and not frames:
-            if owner() is None:
-                pipe.close()
-            return
+            if batch[-1][0] == Frame.CLOSE:  # a frame's first byte is its kind
+                if gone:
+                    pipe.close()
+                return
 
 
 def _listen(owner: weakref.ref[BagWriter], replies: IO[bytes], flushed: threading.Condition) -> None:

@@ -46,6 +46,23 @@ def _padding(offset: int, alignment: int) -> int:
     return -offset % alignment
 
 
+def _array_fields(offset: int, counts: Sequence[int]) -> str:
+    """The struct fields of float64 arrays of ``counts`` values from ``offset`` on (past the header).
+
+    Each is its uint32 count, 4-aligned, then its values, 8-aligned (an empty one has no padding).
+    """
+    fields = ''
+    for count in counts:
+        pad = _padding(offset, 4)
+        offset += pad + 4
+        fields += f'{pad}xI'
+        if count:
+            pad = _padding(offset, 8)
+            offset += pad + 8 * count
+            fields += f'{pad}x{count}d'
+    return fields
+
+
 def _string(text: str, offset: int) -> bytes:
     """A CDR string at ``offset`` (4-aligned): length with the NUL, bytes, NUL."""
     data = text.encode() + b'\0'
@@ -86,15 +103,7 @@ class JointStateEncoder:
         pad = _padding(offset, 4)
         offset += pad + len(self._names)
         fields = f'<4siII{frame_id_length + 1}s{pad}x{len(self._names)}s'
-        for count in (n, n, n if self.effort else 0):
-            pad = _padding(offset, 4)
-            offset += pad + 4
-            fields += f'{pad}xI'
-            if count:
-                pad = _padding(offset, 8)
-                offset += pad + 8 * count
-                fields += f'{pad}x{count}d'
-        return struct.Struct(fields)
+        return struct.Struct(fields + _array_fields(offset, (n, n, n if self.effort else 0)))
 
     def encode(
         self,
@@ -179,15 +188,7 @@ class JointStateDecoder:
                 fields += f'{len(text)}s'
                 offset += len(text)
                 fixed += [len(text), text]
-        for count in (n, n, m):
-            pad = _padding(offset, 4)
-            fields += f'{pad}xI'
-            offset += pad + 4
-            if count:
-                pad = _padding(offset, 8)
-                fields += f'{pad}x{count}d'
-                offset += pad + 8 * count
-        self._layout = struct.Struct(fields)
+        self._layout = struct.Struct(fields + _array_fields(offset, (n, n, m)))
         self._fixed = tuple(fixed)
         first = 2 + len(fixed)  # the position count's index in the unpacked values
         self._spans = (first, first + 1 + n, first + 2 + 2 * n)  # each array's count

@@ -66,3 +66,8 @@ class StopSignals:
     def cause(self) -> str:
         """The stop request as a fault cause (``stopped by SIGTERM``); empty while none came."""
         return f'stopped by {self.received.name}' if self.received is not None else ''
+
+
+def process_ending(code: int) -> str:
+    """How a process ended, from its exit code as ``subprocess`` gives it: ``by SIGKILL``, ``with exit code 3``."""
+    return f'by {signal.Signals(-code).name}' if code < 0 else f'with exit code {code}'
