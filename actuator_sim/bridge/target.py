@@ -88,6 +88,8 @@ KIND_STATUS = {
 #: One row of the target's log: sequence, step, x_c, flags, x_m, f_e, status.
 LogRow = tuple[int, int, float, int, float, float, int]
 LOG_HEADER = 'sequence,step,x_c,flags,x_m,f_e,status'
+#: A row of the log: each value as ``repr`` writes it.
+LOG_ROW = ','.join(['%r'] * len(LOG_HEADER.split(','))) + '\n'
 #: Seconds the log file may lag behind the steps: a target killed by SIGKILL loses at most these.
 LOG_FLUSH_INTERVAL = 0.25
 
@@ -126,7 +128,7 @@ class TargetLog:
         if self._keep:
             self.rows.append(row)
         if self._out is not None:
-            self._out.write(','.join(repr(value) for value in row) + '\n')
+            self._out.write(LOG_ROW % row)
             self.flush_due()
 
     def flush_due(self) -> None:
