@@ -149,3 +149,23 @@ def test_a_slow_safe_stop_ramp_is_closed_at_the_targets_settle_step() -> None:
     gap_closed = int(np.argmax(np.isclose(outputs, 0.001 - 0.00001 * np.arange(40))))
     assert 9 <= gap_closed <= 12  # (0.002 - 0.001) / (0.0001 - 0.00001) ticks, to the tick
     assert outputs[gap_closed:] == pytest.approx((0.001 - 0.00001 * np.arange(40))[gap_closed:])
+
+
+def test_a_correction_keeps_the_pace_of_commands_faster_than_the_prediction_bound() -> None:
+    # Commands move 0.002 a step; the bound on extrapolation is 0.001 a tick. A host late at every
+    # third tick restarts the blend each time: a correction bounded by 0.001 alone would lose 0.001 a
+    # tick on the commands for as long as that goes on. Bounded by 0.001 plus the commands' own step,
+    # the output catches up with them and stays within a prediction's error.
+    predictor = CommandPredictor(PredictorConfig(order=1, correct_ticks=4, max_step=0.001))
+    outputs, commands = [], []
+    for step in range(60):
+        x_c = 0.002 * step
+        commands.append(x_c)
+        if step % 3 != 1:  # the command of every third step comes after its tick
+            predictor.push(step, x_c)
+        outputs.append(predictor.tick(step)[0])
+        if step % 3 == 1:
+            predictor.push(step, x_c)
+    gap = np.abs(np.array(outputs) - np.array(commands))
+    assert predictor.correcting  # corrections still follow one another at the end
+    assert gap[-30:].max() <= 0.001 + 1e-12  # a predicted tick's error, no lag growing by 0.001 a tick

@@ -21,10 +21,14 @@ PREDICTED or HELD tick, the first tick whose accepted commands have changed does
 new trajectory c (the commands, or the polynomial through them). With y the value the old
 commands would have given at this tick, the offset e = y - c is blended away linearly over
 ``correct_ticks`` ticks: the output of the j-th tick after the correction is c + e (M - j) / M,
-with M = ``correct_ticks`` and j = 1..M (CORRECTING while j < M). A PREDICTED, HELD or
-CORRECTING output moves at most ``max_step`` from the previous output (an extrapolation never
-outruns the actuator). Commands for a step not newer than the newest accepted one are stale and
-ignored.
+with M = ``correct_ticks`` and j = 1..M (CORRECTING while j < M). A PREDICTED or HELD output
+moves at most ``max_step`` from the previous output (an extrapolation never outruns the
+actuator); a CORRECTING one at most ``max_step`` plus the step of the commands it is blended onto
+(|x_s - x_{s-1}|, when both came), so that it keeps the commands' pace while it closes the gap.
+Bounded by ``max_step`` alone, a correction onto commands faster than the bound would fall behind
+them for as long as corrections follow one another (a host late at every few ticks), and the
+controller, seeing the actuator lag, would wind up. Commands for a step not newer than the
+newest accepted one are stale and ignored.
 
 A host's safe-stop ramp is never extrapolated (:meth:`CommandPredictor.stop_extrapolating`, called
 for the first command flagged RAMP or END): from then on the polynomial is of degree 0 through the
@@ -115,6 +119,14 @@ def lagrange(points: tuple[tuple[int, float], ...], step: int) -> float:
                 weight *= (step - s_j) / (s_i - s_j)
         total += weight * x_i
     return total
+
+
+def _command_step(points: tuple[tuple[int, float], ...], step: int) -> float:
+    """|x_s - x_{s-1}| (m) when the commands of ``step`` and the step before it are both in ``points``, else 0."""
+    values = dict(points)
+    if step in values and step - 1 in values:
+        return abs(values[step] - values[step - 1])
+    return 0.0
 
 
 class CommandPredictor:
@@ -219,6 +231,8 @@ class CommandPredictor:
         last = self._output
         if last is not None and (kind is not TickKind.FRESH or self.correcting):
             bound = self.config.max_step
+            if kind is TickKind.FRESH:  # blended onto commands that came: their own pace, plus max_step
+                bound += _command_step(points, step)
             c = min(max(c, last - bound), last + bound)
         return self._emit(c, kind)
 
