@@ -220,15 +220,11 @@ class Integrator:
         self._x0 = np.zeros(n)
         self._v0 = np.zeros(n)
         self._specimen = np.zeros(_SPECIMEN_SIZE)
-        self._parts = tuple(np.ascontiguousarray(self.maps.committed[k * n : (k + 1) * n]) for k in range(3))
-        self._parts_first = tuple(
-            np.ascontiguousarray(self.maps.committed_first[k * n : (k + 1) * n]) for k in range(3)
-        )
         self._committed_rows = np.ascontiguousarray(self.maps.committed)
         self._committed_first = np.ascontiguousarray(self.maps.committed_first)
         self._state = np.zeros(3 * n)
         #: The maps from the committed s to the floors' displacements: of step 0, and of the steps after it.
-        self.floor_maps = (self._parts_first[0], self._parts[0])
+        self.floor_maps = (self._committed_first[:n], self._committed_rows[:n])
         #: What :func:`integrator_commit` is given before the force: the maps and the state, in its order.
         self.arrays = (
             np.ascontiguousarray(self.maps.advance_first),
@@ -239,7 +235,7 @@ class Integrator:
             self._specimen,
         )
         warm_up(integrator_commit, self.arrays, 0.0)
-        warm_up(product, self._parts[0], self._previous, np.zeros(n))
+        warm_up(product, self._committed_rows, self._previous, self._state)
         self.reset()
 
     @property
@@ -295,14 +291,9 @@ class Integrator:
         return out
 
     def _committed(self, part: int) -> NDArray[np.float64]:
-        """Part 0, 1, 2 (x, v, a) of the last committed step."""
-        steps = self.steps
-        if steps == 0:
-            return (self._x0, self._v0, np.zeros(self._n))[part].copy()
-        rows = self._parts_first if steps == 1 else self._parts
-        out = np.empty(self._n)
-        product(rows[part], self._previous, out)
-        return out
+        """Part 0, 1, 2 (x, v, a) of the last committed step (a copy)."""
+        n = self._n
+        return self.committed_state()[part * n : (part + 1) * n].copy()
 
     @property
     def x(self) -> NDArray[np.float64]:

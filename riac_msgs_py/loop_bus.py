@@ -11,7 +11,7 @@ still go out on the DDS topic, for the observers outside the loop (``ros2 topic 
 publishes (a relay of the fault campaign, a node in another process) gets it from DDS.
 
 The nodes are the same nodes, whose callbacks take the same bytes: a run gives the same numbers
-over the bus as over DDS (``tests/test_loop_bus.py``).
+over the bus as over DDS (``tests/test_ros_run.py``).
 
 The bus keeps the executor in charge. A message is delivered by a task of the executor (in its
 thread, whichever thread published: the real-time pacer, the bridge's safe-stop ramp), never
@@ -82,10 +82,6 @@ class LoopBus:
         wiring, self._wiring = self._wiring, []
         for connect in wiring:
             connect()
-
-    def subscribers(self, topic: str) -> int:
-        """How many callbacks take ``topic`` from the bus."""
-        return len(self._callbacks.get(topic, ()))
 
     def attach(self, executor: TaskRunner) -> None:
         """Deliver in the thread that spins ``executor``, as its tasks."""

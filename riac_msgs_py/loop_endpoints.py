@@ -44,8 +44,6 @@ class LoopSubscription:
         self.topic_name: str = node.resolve_topic_name(topic)
         self._callback = callback
         self._subscription: Subscription | None = None
-        #: True once the subscription takes its topic from the bus.
-        self.on_bus = False
         if bus is None:
             self._subscribe_dds()
         else:
@@ -54,7 +52,6 @@ class LoopSubscription:
     def _connect(self, bus: LoopBus) -> None:
         if bus.carries(self.topic_name):
             bus.subscribe(self.topic_name, self._callback)
-            self.on_bus = True
         else:
             self._subscribe_dds()
 

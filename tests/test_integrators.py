@@ -283,13 +283,19 @@ def test_bench_reports_every_kind() -> None:
 
 @pytest.mark.parametrize('kind', KINDS)
 def test_committed_state_is_x_v_and_a_in_one_array_at_every_step(kind: IntegratorKind) -> None:
-    # The pacing node's one product must give what x, v and a give (step 0, step 1's maps, and after).
+    # The pacing node's one product against the replay's matrix product of every step's state (response()),
+    # from the initial conditions (before step 0) through step 1's own maps and after.
     integrator = Integrator(Frame.shear_building(), 1 / 1024, kind)
-    integrator.reset([0.01, 0.02, 0.03], [0.1, 0.0, -0.1])
+    x0, v0 = [0.01, 0.02, 0.03], [0.1, 0.0, -0.1]
     rng = np.random.default_rng(5)
-    for _ in range(5):
-        np.testing.assert_array_equal(
-            integrator.committed_state(), np.concatenate([integrator.x, integrator.v, integrator.a])
-        )
-        integrator.trial(float(rng.standard_normal()))
-        integrator.commit(float(100 * rng.standard_normal()))
+    a_g, f_e = rng.standard_normal(5), 100 * rng.standard_normal(5)
+    integrator.reset(x0, v0)
+    np.testing.assert_array_equal(integrator.committed_state(), np.concatenate([x0, v0, np.zeros(3)]))
+    streamed = []
+    for i in range(5):
+        integrator.trial(float(a_g[i]))
+        integrator.commit(float(f_e[i]))
+        streamed.append(integrator.committed_state().copy())
+        np.testing.assert_array_equal(integrator.x, streamed[-1][:3])
+    replay = integrator.response(a_g, f_e, x0, v0)
+    np.testing.assert_allclose(np.array(streamed), np.hstack([replay.x, replay.v, replay.a]), rtol=1e-12, atol=1e-15)
