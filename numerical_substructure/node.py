@@ -25,10 +25,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
 
 from numerical_substructure.integrators import make_integrator
-from numerical_substructure.pacing import Begin, Commit, DeadlinePacer, Fault, garbage_collection_paused
+from numerical_substructure.pacing import Begin, Commit, DeadlinePacer, Fault
 from numerical_substructure.substructure_config import SUBSTRUCTURE_SCHEMA, SubstructureConfig
 from riac_msgs_py.cdr import JointStateDecoder, JointStateEncoder, encode_clock
-from riac_msgs_py.compiled import product
+from riac_msgs_py.collector import garbage_collection_paused
+from riac_msgs_py.compiled import product, warm_up
 from riac_msgs_py.loop_bus import LoopBus
 from riac_msgs_py.node_support import RiacNode, check_finite, run_node, watchdog_period
 from riac_msgs_py.parameters import Param, Schema
@@ -83,6 +84,7 @@ class SubstructureNode(RiacNode):
         self._mass = np.ascontiguousarray(frame.M)
         self._ground_inertia: list[float] = (frame.M @ frame.influence).tolist()
         self._mass_times_a = np.zeros(frame.n_dof)
+        warm_up(product, self._mass, self._mass_times_a, self._mass_times_a)  # M is read-only: a call of its own
         self.response_publisher = self.create_loop_publisher(Topic.RESPONSE.value)
         self.publish_clock: bool = self.values['clock.publish']
         self.clock_publisher = self.create_publisher(Clock, Topic.CLOCK.value, clock_qos())

@@ -9,11 +9,9 @@ generator of actions, with the clock injected: :class:`WallClock` in a run, a fa
 
 from __future__ import annotations
 
-import gc
 import threading
 import time
 from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -164,21 +162,3 @@ class DeadlinePacer:
         clock.sleep_until(start + self.steps * period)
         force_step, f_e = self.latest_force()
         yield Commit(self.steps - 1, f_e, force_step < self.steps - 1)
-
-
-@contextmanager
-def garbage_collection_paused() -> Iterator[None]:
-    """Pause the cyclic garbage collector for the ``with`` block (a real-time run).
-
-    A collection stops every thread for longer than a step: the objects alive at the start are
-    collected once and frozen out of later collections, and collection waits until the block is
-    over.
-    """
-    gc.collect()
-    gc.freeze()
-    gc.disable()
-    try:
-        yield
-    finally:
-        gc.enable()
-        gc.unfreeze()

@@ -29,9 +29,20 @@ import numpy as np
 Function = TypeVar('Function', bound=Callable[..., Any])
 
 
+#: Every kernel made by :func:`kernel`, by qualified name.
+KERNELS: dict[str, Any] = {}
+
+
 def kernel(function: Function) -> Function:
     """``function`` compiled in nopython mode on its first call, cached on disk (the GIL kept)."""
-    return cast(Function, numba.njit(cache=True)(function))
+    compiled = numba.njit(cache=True)(function)
+    KERNELS[f'{function.__module__}.{function.__qualname__}'] = compiled
+    return cast(Function, compiled)
+
+
+def compiled_signatures() -> dict[str, int]:
+    """How many argument types each kernel has been compiled (or loaded from the cache) for so far."""
+    return {name: len(compiled.signatures) for name, compiled in KERNELS.items()}
 
 
 @kernel
@@ -50,14 +61,19 @@ def product(matrix: Any, vector: Any, out: Any) -> None:
 def warm_up(function: Callable[..., Any], *arguments: Any) -> None:
     """Compile ``function`` for these arguments' types (or load it from the cache) now, by a call on copies.
 
-    The arrays (also inside tuples) are copied, so nothing of the caller's state changes.
+    The arrays (also inside tuples) are copied, so nothing of the caller's state changes. A copy
+    keeps a read-only array read-only: numba compiles a read-only array's call apart from a
+    writable one's, and a warm-up on a writable copy would leave that compilation to the first
+    sample of the run.
     """
     function(*(_copy(argument) for argument in arguments))
 
 
 def _copy(value: Any) -> Any:
     if isinstance(value, np.ndarray):
-        return value.copy()
+        copy = value.copy()
+        copy.flags.writeable = value.flags.writeable
+        return copy
     if isinstance(value, tuple):
         return tuple(_copy(item) for item in value)
     return value

@@ -31,6 +31,7 @@ from rclpy.task import Future
 from rclpy.timer import Timer
 
 from riac_msgs_py.cdr import JointStateDecoder, JointStateEncoder, JointStateValues
+from riac_msgs_py.collector import garbage_collection_paused
 from riac_msgs_py.errors import ParameterError
 from riac_msgs_py.loop_bus import Callback, LoopBus
 from riac_msgs_py.loop_endpoints import LoopPublisher, LoopSubscription
@@ -104,6 +105,8 @@ class RiacNode(Node):
         self.values: dict[str, Any] = declare_schema(self, with_runtime(schema), args)
         self.sample_rate: float = self.values['sample_rate']
         self.realtime = TimingMode(self.values['timing.mode']) is TimingMode.REALTIME
+        #: Whether the process's garbage collector is paused while the node spins (riac_msgs_py.collector).
+        self.pauses_gc: bool = self.realtime or self.values['timing.pause_gc']
         #: Seconds an input may be silent mid-run (``watchdog.timeout``; in real time in sample periods).
         self.input_timeout = input_timeout(self.values)
         self.status_period: int = self.values['status_period']
@@ -319,7 +322,8 @@ def run_node(
         node.get_logger().info(f'up: {node.values["timing.mode"]} mode, {node.sample_rate:g} Hz; Ctrl-C stops')
         executor = EventsExecutor()
         executor.add_node(node)
-        spin_until_finished(executor, [node], stop=stop)
+        with garbage_collection_paused(node.pauses_gc):
+            spin_until_finished(executor, [node], stop=stop)
     except ParameterError as exc:
         print(f'{prog}: error: {_one_line(str(exc))}', file=sys.stderr)
         return 2

@@ -82,6 +82,12 @@ class RuntimeConfig(TimingModeSetting):
         low=0.001,
     )
     status_period: int = setting('status_period', 1024, 'steps between two status messages', low=1)
+    pause_gc: bool = setting(
+        'timing.pause_gc',
+        False,
+        "pause Python's cyclic garbage collector while the node runs (always in realtime mode); for the "
+        'lockstep nodes that a real-time target clocks through the bridge (riac run sets it on them)',
+    )
 
 
 #: The parameters that rclpy declares on every node itself: a file or ``-p`` may set them, and riac checks them.

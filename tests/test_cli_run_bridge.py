@@ -8,11 +8,11 @@ import pytest
 
 pytest.importorskip('rclpy')
 
-from riac_msgs_py.parameters import load_parameter_files, overlay
+from riac_msgs_py.parameters import load_parameter_files, node_values, overlay
 from riac_msgs_py.status import PACING_NODE, NodeName, StatusKey
 from riac_ros.cli import build_parser
 from riac_ros.run.options import ActuatorKind
-from riac_ros.run.ros_run import RUN_NODES, TARGET, run_ros
+from riac_ros.run.ros_run import RUN_NODES, TARGET, run_parameter_set, run_ros
 
 #: Real time over UDP: run alone, not beside other tests (scripts/test).
 pytestmark = [pytest.mark.ros, pytest.mark.serial]
@@ -58,3 +58,18 @@ def test_bridge_in_processes_gives_the_sim_actuators_history(tmp_path: Path) -> 
 def _mkdir(path: Path) -> Path:
     path.mkdir(parents=True)
     return path
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_the_nodes_a_realtime_target_clocks_pause_garbage_collection(tmp_path: Path, mode: str) -> None:
+    bridge_run = RUN_NODES[ActuatorKind.BRIDGE]
+    parameters = overlay(load_parameter_files(['setup_a']), '/**', {'timing.mode': mode}, 'test')
+    run_set = run_parameter_set(parameters, tmp_path / 'bag', bridge_run, ('127.0.0.1', 25000))
+    clocked = mode == 'realtime'
+    for name in bridge_run.nodes:
+        values = {key: sourced.value for key, sourced in node_values(run_set, name).items()}
+        if name is NodeName.BRIDGE:
+            assert values['timing.mode'] == mode
+        else:  # stepped by the target's ticks through the bridge, in the real-time loop
+            assert values['timing.mode'] == 'lockstep'
+            assert values.get('timing.pause_gc', False) is clocked

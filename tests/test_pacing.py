@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gc
 from collections.abc import Container, Mapping
 
 import pytest
@@ -15,7 +14,6 @@ from numerical_substructure.pacing import (
     DeadlinePacer,
     Fault,
     WallClock,
-    garbage_collection_paused,
 )
 
 RATE = 1024.0
@@ -168,21 +166,3 @@ def test_wall_clock_returns_at_or_after_the_deadline() -> None:
         deadline = clock.now() + wait
         clock.sleep_until(deadline)
         assert clock.now() >= deadline
-
-
-def test_garbage_collection_is_paused_in_the_block_and_resumed_after() -> None:
-    seen: list[tuple[bool, int]] = []
-
-    def fault_while_pacing() -> None:
-        with garbage_collection_paused():
-            seen.append((gc.isenabled(), gc.get_freeze_count()))
-            raise RuntimeError('a fault in the pacing thread')
-
-    assert gc.isenabled()
-    with pytest.raises(RuntimeError):
-        fault_while_pacing()
-    enabled, frozen = seen[0]
-    assert not enabled
-    assert frozen > 0
-    assert gc.isenabled()
-    assert gc.get_freeze_count() == 0

@@ -61,6 +61,7 @@ from actuator_sim.bridge.protocol import (
 )
 from actuator_sim.interlocks import Interlock, InterlockAction, InterlockConfig, SafeMode
 from actuator_sim.rig import SimulatedRig
+from riac_msgs_py.collector import garbage_collection_paused
 from riac_msgs_py.runtime_parameters import TimingMode
 
 #: The timing modes by name (``riac-reference-target --mode``).
@@ -483,7 +484,8 @@ class ReferenceTarget:
             if self.mode is TimingMode.LOCKSTEP:
                 self._serve_lockstep()
             else:
-                self._serve_realtime()
+                with garbage_collection_paused():
+                    self._serve_realtime()
         finally:
             summary = self.summary
             summary.drops = {reason.value: count for reason, count in self.receiver.stats.drops.items()}

@@ -209,8 +209,9 @@ def run_parameter_set(
         run_set = overlay(run_set, NodeName.BRIDGE.value, bridge, RUN_SOURCE)
         if _bridge_settings(run_set)['timing.mode'] is TimingMode.REALTIME:
             # The target is the clock master: the bridge and the target run in real time, and the
-            # other nodes step as the bridge's answers come (one per tick of the target's clock).
-            lockstep = {'timing.mode': TimingMode.LOCKSTEP.value}
+            # other nodes step as the bridge's answers come (one per tick of the target's clock),
+            # in the real-time loop all the same: no garbage collection stalls them.
+            lockstep = {'timing.mode': TimingMode.LOCKSTEP.value, 'timing.pause_gc': True}
             for name in run.nodes:
                 if name is not NodeName.BRIDGE:
                     run_set = overlay(run_set, name.value, lockstep, f'{RUN_SOURCE} (target clock master)')
@@ -507,6 +508,7 @@ def _run_composed(
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    from riac_msgs_py.collector import garbage_collection_paused
     from riac_msgs_py.loop_bus import LoopBus
     from riac_msgs_py.node_support import RiacNode, spin_until_finished
 
@@ -529,9 +531,10 @@ def _run_composed(
             bus.attach(executor)
         for node in (*nodes, *extra):
             executor.add_node(node)
-        if not spin_until_finished(executor, nodes, timeout, stop):
-            nodes[-1].raise_fault(f'run timed out after {timeout:g} s')
-            spin_until_finished(executor, nodes, 5.0, stop)
+        with garbage_collection_paused(any(node.pauses_gc for node in nodes)):
+            if not spin_until_finished(executor, nodes, timeout, stop):
+                nodes[-1].raise_fault(f'run timed out after {timeout:g} s')
+                spin_until_finished(executor, nodes, 5.0, stop)
         return {node.get_name(): node.fault for node in nodes if node.fault and not is_reported(node.fault)}
     finally:
         # Every node goes, whatever one's close raises: a node left alive in this process would be
