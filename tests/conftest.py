@@ -1,8 +1,9 @@
-"""Test-wide settings: plots off-screen, and ROS traffic isolated per test session."""
+"""Test-wide settings: plots off-screen, ROS traffic isolated per test session, SIGINT as a terminal gives it."""
 
 from __future__ import annotations
 
 import os
+import signal
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -18,6 +19,12 @@ os.environ.setdefault('MPLBACKEND', 'Agg')
 _SESSION_DOMAIN = DomainLease()
 os.environ.setdefault('ROS_DOMAIN_ID', str(_SESSION_DOMAIN.domain))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+# A suite started in the background of a non-interactive shell (`scripts/test &`, nohup) inherits SIGINT
+# ignored, and so would every node and run it starts (StopSignals leaves an ignored SIGINT alone, as the
+# shell intends): the tests that stop them with SIGINT, as Ctrl-C does, need it as a terminal gives it.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 #: The project's root (the checkout).
 ROOT = Path(__file__).resolve().parent.parent
