@@ -66,6 +66,17 @@ def start_run(cwd: Path, domain: int, namespace: str, duration: float, pacing_ar
 PACING = NodeName.NUMERICAL_SUBSTRUCTURE
 
 
+def interrupt(process: subprocess.Popen[str], timeout: float = 60.0) -> None:
+    """Ctrl-C ``process`` and wait for it; a process that outlives ``timeout`` is killed (never left behind)."""
+    process.send_signal(signal.SIGINT)
+    try:
+        process.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+        raise
+
+
 def finish(processes: dict) -> dict[NodeName, tuple[int, str]]:
     """Wait for every process; (exit code, output) by node."""
     out = {}
@@ -130,8 +141,7 @@ def test_a_shadowed_p_is_reported_and_an_unknown_p_refused(tmp_path: Path, ros_d
     try:
         assert output.wait_for('up:', RUN_S), output.text()
     finally:
-        shadowed.send_signal(signal.SIGINT)
-        shadowed.wait(timeout=60)
+        interrupt(shadowed)
     assert (
         f'-p status_period:=7 is shadowed by {shadowing}, section **/riac_controller: status_period: 64'
         in output.text()
@@ -244,7 +254,6 @@ def test_a_bags_inputs_replayed_with_their_recorded_qos_drive_a_controller_to_th
             player.destroy_node()
         finally:
             rclpy.try_shutdown()
-            controller.send_signal(signal.SIGINT)
-            controller.wait(timeout=60)
+            interrupt(controller)
     replayed = [deserialize_message(raw, JointState).position[0] for raw in commands]
     assert replayed == recorded['command'].position[:, 0].tolist()  # the same inputs, the same commands
