@@ -1,9 +1,10 @@
 """Python's cyclic garbage collector paused for a real-time loop (pure).
 
-A collection of the oldest generation stops every thread of the process for tens of milliseconds
-(rclpy, numpy, scipy and python-control make a large heap): in real time that is a stall of tens
-of steps. The objects alive when the loop starts are collected once and frozen out of later
-collections, and collection waits until the loop is over.
+A collection of the oldest generation stops every thread of the process for about 0.1 s (rclpy,
+numpy, scipy and python-control make a large heap; the README's Real-time tolerances says how it
+was measured): in real time that is a stall of about a hundred steps. The objects alive when the
+loop starts are collected once and frozen out of later collections, and collection waits until
+the loop is over.
 """
 
 from __future__ import annotations
